@@ -1,0 +1,1 @@
+# Simulator (Simbody plant, in-process runner): built when Simbody is found.

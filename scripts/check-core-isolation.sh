@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# Fails if the controller core (firmware/include, firmware/src) includes a HAL, OS or host header,
+# or names the heap. The core must compile for a bare MCU with Eigen alone.
+# Usage: scripts/check-core-isolation.sh SOURCE_DIR
+set -euo pipefail
+root=$1
+core=("$root/firmware/include" "$root/firmware/src")
+bad=0
+report() { echo "check-core-isolation: $1" >&2; bad=1; }
+
+hits=$(grep -rnE '^\s*#\s*include\s*[<"](ffdrive/hal/|hal/|mps2|linux/|sys/|unistd|pthread|thread>|mutex>|iostream|fstream|Simbody|SimTK)' "${core[@]}" || true)
+[ -n "$hits" ] && report "forbidden include in the core:
+$hits"
+hits=$(grep -rnE '\b(malloc|calloc|realloc|free)\s*\(|\bnew\s+[A-Za-z_]|std::(vector|string|map|unordered_map|function|shared_ptr|unique_ptr|make_unique|make_shared)\b|\bthrow\b|dynamic_cast|typeid' "${core[@]}" | grep -vE '^\S+:\s*//' || true)
+[ -n "$hits" ] && report "heap, exceptions or RTTI in the core:
+$hits"
+if [ "$bad" -ne 0 ]; then exit 1; fi
+echo "check-core-isolation: $(find "${core[@]}" -type f | wc -l) core files clean"

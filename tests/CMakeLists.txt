@@ -1,0 +1,47 @@
+# Test tiers as CTest labels: unit, sim, hil, target, fuzz, bench.
+# Every tests/<label>/*_test.cpp becomes one GoogleTest executable with that label.
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# ffdrive_add_gtest(<file> <label> <libs...>)
+function(ffdrive_add_gtest file label)
+  get_filename_component(name ${file} NAME_WE)
+  add_executable(${name} ${file})
+  target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  ffdrive_strict_warnings(${name})
+  # One CTest entry per executable keeps the count readable and the runs parallel.
+  add_test(NAME ${FFDRIVE_TEST_PREFIX}${label}.${name} COMMAND ${name})
+  set_tests_properties(${FFDRIVE_TEST_PREFIX}${label}.${name} PROPERTIES LABELS ${label}
+                       TIMEOUT 900)
+endfunction()
+
+file(GLOB UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*_test.cpp)
+foreach(t ${UNIT_TESTS})
+  ffdrive_add_gtest(${t} unit ffdrive_core ffdrive_hal_host)
+endforeach()
+
+if(TARGET ffdrive_sim_lib)
+  file(GLOB SIM_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sim/*_test.cpp)
+  foreach(t ${SIM_TESTS})
+    ffdrive_add_gtest(${t} sim ffdrive_core ffdrive_hal_host ffdrive_sim_lib)
+  endforeach()
+endif()
+
+# The core must stay hardware-free: no HAL header anywhere under firmware/ (outside target/).
+add_test(NAME ${FFDRIVE_TEST_PREFIX}unit.core_has_no_hal_include
+         COMMAND ${PROJECT_SOURCE_DIR}/scripts/check-core-isolation.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(${FFDRIVE_TEST_PREFIX}unit.core_has_no_hal_include PROPERTIES LABELS unit)
+
+# The core library must neither call the heap nor throw (host objects, before any linking).
+add_test(NAME ${FFDRIVE_TEST_PREFIX}unit.core_has_no_heap
+         COMMAND ${PROJECT_SOURCE_DIR}/scripts/check-no-heap.sh ${CMAKE_NM}
+                 $<TARGET_FILE:ffdrive_core>)
+set_tests_properties(${FFDRIVE_TEST_PREFIX}unit.core_has_no_heap PROPERTIES LABELS unit)
+
+# Formatting is part of the build contract (.clang-format at the top).
+if(NOT FFDRIVE_SANITIZE)
+  add_test(NAME unit.clang_format COMMAND ${PROJECT_SOURCE_DIR}/scripts/check-format.sh
+                                          ${PROJECT_SOURCE_DIR})
+  set_tests_properties(unit.clang_format PROPERTIES LABELS unit)
+endif()
