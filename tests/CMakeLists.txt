@@ -9,6 +9,8 @@ function(ffdrive_add_gtest file label)
   add_executable(${name} ${file})
   target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  # Tests may include Simbody (through ffdrive_sim_lib): keep its ABI (see host_sim/).
+  target_compile_options(${name} PRIVATE -UNDEBUG)
   ffdrive_strict_warnings(${name})
   # One CTest entry per executable keeps the count readable and the runs parallel.
   add_test(NAME ${FFDRIVE_TEST_PREFIX}${label}.${name} COMMAND ${name})
@@ -18,15 +20,13 @@ endfunction()
 
 file(GLOB UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*_test.cpp)
 foreach(t ${UNIT_TESTS})
-  ffdrive_add_gtest(${t} unit ffdrive_core ffdrive_hal_host)
+  ffdrive_add_gtest(${t} unit ffdrive_core ffdrive_hal_host ffdrive_sim_lib)
 endforeach()
 
-if(TARGET ffdrive_sim_lib)
-  file(GLOB SIM_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sim/*_test.cpp)
-  foreach(t ${SIM_TESTS})
-    ffdrive_add_gtest(${t} sim ffdrive_core ffdrive_hal_host ffdrive_sim_lib)
-  endforeach()
-endif()
+file(GLOB SIM_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sim/*_test.cpp)
+foreach(t ${SIM_TESTS})
+  ffdrive_add_gtest(${t} sim ffdrive_core ffdrive_hal_host ffdrive_sim_lib)
+endforeach()
 
 # The core must stay hardware-free: no HAL header anywhere under firmware/ (outside target/).
 add_test(NAME ${FFDRIVE_TEST_PREFIX}unit.core_has_no_hal_include
