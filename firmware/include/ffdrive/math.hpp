@@ -1,0 +1,40 @@
+#pragma once
+// Scalar math seam of the core. Every numeric routine templated on the scalar S calls
+// trigonometry and roots through these names, so a fixed-point type only has to add overloads
+// in this namespace (declared before the template code that uses them is included: qualified
+// calls are looked up at the template's definition) and the dynamics code stays unchanged.
+//
+//   ffdrive::math::sin(x), cos(x), sqrt(x), atan2(y, x), abs(x)
+//
+// The generic versions below forward to <cmath> for float and double.
+
+#include <cmath>
+#include <type_traits>
+
+namespace ffdrive::math {
+
+template <typename S>
+concept StdFloat = std::is_floating_point_v<S>;
+
+template <StdFloat S>
+inline S sin(S x) {
+  return std::sin(x);
+}
+template <StdFloat S>
+inline S cos(S x) {
+  return std::cos(x);
+}
+template <StdFloat S>
+inline S sqrt(S x) {
+  return std::sqrt(x);
+}
+template <StdFloat S>
+inline S atan2(S y, S x) {
+  return std::atan2(y, x);
+}
+template <StdFloat S>
+inline S abs(S x) {
+  return std::abs(x);
+}
+
+}  // namespace ffdrive::math
