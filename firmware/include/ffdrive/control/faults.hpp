@@ -1,0 +1,79 @@
+#pragma once
+// Fault codes: one bit each, so a status word can carry every active cause at once. The stop
+// category (IEC 60204-1) each fault triggers is part of its definition, here, in one place.
+
+#include <cstdint>
+
+namespace ffdrive::control {
+
+enum class Fault : std::uint32_t {
+  kNone = 0,
+  kEncoderInvalid = 1u << 0,    // implausible encoder reading (spike, stuck) or not yet read
+  kNonFinite = 1u << 1,         // a NaN/Inf reached a torque or reference
+  kFollowingError = 1u << 2,    // |q* − q| above its bound
+  kQueueUnderflow = 1u << 3,    // tracking ran out of reference points before the last one
+  kReferenceInvalid = 1u << 4,  // a queued point outside Table 1 or jumping more than v_max·T
+  kPositionLimit = 1u << 5,     // measured joint outside Table 1 (with margin)
+  kVelocityLimit = 1u << 6,     // measured joint speed above its limit
+  kWatchdog = 1u << 7,          // no valid cyclic feedback/command for the timeout
+  kTickOverrun = 1u << 8,       // the tick took longer than its budget (counted, not latched)
+};
+
+constexpr std::uint32_t bits(Fault f) {
+  return static_cast<std::uint32_t>(f);
+}
+
+// IEC 60204-1 stop categories.
+enum class StopCategory : std::uint8_t {
+  kCat0,  // torque removed at once
+  kCat1,  // controlled stop, then torque off
+  kCat2,  // controlled stop, torque kept (hold)
+};
+
+constexpr StopCategory stop_category(Fault f) {
+  switch (f) {
+    case Fault::kNone:
+      return StopCategory::kCat2;
+    case Fault::kEncoderInvalid:  // no trustworthy position: nothing to hold against
+    case Fault::kNonFinite:       // the torque computation itself is broken
+      return StopCategory::kCat0;
+    case Fault::kFollowingError:  // blocked or overloaded joint: hold with G(q) + damping, then off
+    case Fault::kQueueUnderflow:
+    case Fault::kReferenceInvalid:
+    case Fault::kPositionLimit:
+    case Fault::kVelocityLimit:
+    case Fault::kWatchdog:
+      return StopCategory::kCat1;
+    case Fault::kTickOverrun:
+      return StopCategory::kCat2;
+  }
+  return StopCategory::kCat0;
+}
+
+constexpr const char* to_string(Fault f) {
+  switch (f) {
+    case Fault::kNone:
+      return "none";
+    case Fault::kEncoderInvalid:
+      return "encoder invalid";
+    case Fault::kNonFinite:
+      return "non-finite value";
+    case Fault::kFollowingError:
+      return "following error";
+    case Fault::kQueueUnderflow:
+      return "reference queue underflow";
+    case Fault::kReferenceInvalid:
+      return "reference point invalid";
+    case Fault::kPositionLimit:
+      return "position limit";
+    case Fault::kVelocityLimit:
+      return "velocity limit";
+    case Fault::kWatchdog:
+      return "watchdog";
+    case Fault::kTickOverrun:
+      return "tick overrun";
+  }
+  return "?";
+}
+
+}  // namespace ffdrive::control

@@ -1,0 +1,63 @@
+#pragma once
+// The HAL: what the firmware needs from hardware, in two weights (style.md §2).
+//
+// The 1 ms path is a compile-time seam: the control loop is a template on a type that models
+// `TickHal`, so the target pays no virtual call in the ISR. Slow peripherals (CAN, log, clock)
+// are small virtual interfaces used outside the tick.
+//
+// Implementations: hal/host (in-process, for the simulator and tests; SocketCAN comes with the
+// CAN work) and hal/target/mps2 (the MCU image under QEMU).
+
+#include <array>
+#include <concepts>
+#include <cstdint>
+
+#include "ffdrive/types.hpp"
+
+namespace ffdrive::hal {
+
+// Raw motor-side encoder counters as the drives latch them: wrapping unsigned 32-bit.
+using EncoderRaw = std::array<std::uint32_t, kNumJoints>;
+// Motor torque commands in N·m (motor side, before the gear), as sent to the current loops.
+using MotorTorque = std::array<float, kNumJoints>;
+
+// The 1 ms path. Every call is bounded, non-blocking and allocation-free.
+template <typename H>
+concept TickHal = requires(H& h, EncoderRaw& raw, const MotorTorque& torque, bool on) {
+  { h.read_encoders(raw) } -> std::same_as<bool>;  // false: the read itself failed
+  { h.write_motor_torque(torque) } -> std::same_as<void>;
+  { h.set_power_stage(on) } -> std::same_as<void>;     // the enable/fault output
+  { h.cycle_count() } -> std::same_as<std::uint32_t>;  // free-running, for stage timers
+};
+
+// Slow peripherals.
+class Clock {
+ public:
+  virtual ~Clock() = default;
+  virtual std::uint64_t monotonic_ns() = 0;
+};
+
+class Log {
+ public:
+  virtual ~Log() = default;
+  virtual void write(const char* line) = 0;  // one line, no newline needed
+};
+
+// A CAN (FD) frame as the bus carries it.
+struct CanFrame {
+  std::uint32_t id = 0;  // 11-bit standard identifier
+  std::uint8_t len = 0;  // payload bytes (0..64)
+  bool fd = false;       // CAN FD frame (bit-rate switched)
+  std::array<std::uint8_t, 64> data{};
+};
+
+enum class CanStatus : std::uint8_t { kOk, kWouldBlock, kBufferFull, kNetworkDown, kGone, kError };
+
+class CanPort {
+ public:
+  virtual ~CanPort() = default;
+  virtual CanStatus send(const CanFrame& frame) = 0;  // never blocks
+  virtual CanStatus receive(CanFrame& frame) = 0;     // kWouldBlock when nothing is pending
+};
+
+}  // namespace ffdrive::hal
