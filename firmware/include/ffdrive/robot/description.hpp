@@ -131,8 +131,8 @@ inline Description make_nominal() {
   // N, J_m, rated, peak, encoder, Fc, Fv, Fs, v_s, eps, K, D.
   constexpr std::uint32_t k20bit = 1u << 20;
   constexpr std::uint32_t k17bit = 1u << 17;
-  d.drives = {drive(100.0, 2.6e-5, 0.64, 1.91, k20bit, 3.2, 0.8, 1.0, 0.1, 0.02, 6000.0, 5.0),
-              drive(100.0, 2.6e-5, 0.64, 1.91, k20bit, 3.2, 0.8, 1.0, 0.1, 0.02, 6000.0, 5.0),
+  d.drives = {drive(80.0, 2.6e-5, 0.64, 1.91, k20bit, 2.6, 0.8, 0.8, 0.1, 0.02, 6000.0, 5.0),
+              drive(80.0, 2.6e-5, 0.64, 1.91, k20bit, 2.6, 0.8, 0.8, 0.1, 0.02, 6000.0, 5.0),
               drive(100.0, 6.6e-6, 0.32, 0.95, k20bit, 1.6, 0.4, 0.5, 0.1, 0.02, 3000.0, 2.0),
               drive(80.0, 2.5e-6, 0.16, 0.48, k17bit, 0.64, 0.1, 0.2, 0.1, 0.02, 1500.0, 0.5),
               drive(80.0, 2.5e-6, 0.16, 0.48, k17bit, 0.64, 0.1, 0.2, 0.1, 0.02, 1500.0, 0.5),
@@ -142,7 +142,7 @@ inline Description make_nominal() {
       -360.0 * kDeg;
   d.q_max_rad << 170.0 * kDeg, 115.0 * kDeg, 220.0 * kDeg, 185.0 * kDeg, 125.0 * kDeg, 360.0 * kDeg;
   // 6000 rpm motors through the gear ratios.
-  d.qd_max_rad_s << 360.0 * kDeg, 360.0 * kDeg, 360.0 * kDeg, 450.0 * kDeg, 450.0 * kDeg,
+  d.qd_max_rad_s << 450.0 * kDeg, 450.0 * kDeg, 360.0 * kDeg, 450.0 * kDeg, 450.0 * kDeg,
       720.0 * kDeg;
   d.qdd_max_rad_s2 << 20000.0 * kDeg, 20000.0 * kDeg, 20000.0 * kDeg, 30000.0 * kDeg,
       30000.0 * kDeg, 40000.0 * kDeg;

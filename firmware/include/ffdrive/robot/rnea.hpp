@@ -1,0 +1,437 @@
+#pragma once
+// Recursive Newton-Euler inverse dynamics of the arm, templated on the scalar S, with the
+// Model/Data split of style.md section 7: a const RneaModel<S> holding every constant of this
+// robot (DH rotations' alpha terms, frame origins, link parameters, drive terms) and an
+// RneaData<S> workspace; no allocation, fixed-size types only.
+//
+// API
+//   using StdParams = Eigen::Matrix<double, kNumStdParams, 1>;   standard parameters, see below
+//   StdParams standard_parameters(const Description&)            the description's pi
+//   RneaModel<S> make_rnea_model<S>(const Description&)          nominal model (payload in link 6)
+//   RneaModel<S> make_rnea_model<S>(const Description&, const StdParams& pi)
+//       same kinematics and friction shape velocities, dynamic parameters from pi (any pi, also
+//       one rebuilt from identified base parameters; masses need not be physical)
+//   const JointVec<S>& inverse_dynamics(model, data, q, qd, qdd)
+//       tau = M(q) qdd + C(q, qd) qd + G(q) + F(qd), armature N^2 Jm included  (paper eq. 16)
+//   const JointVec<S>& gravity(model, data, q)                   G(q)           (paper eq. 11)
+//   const TorqueTerms<S>& inverse_dynamics_terms(model, data, q, qd, qdd)
+//       inertial M(q) qdd, coriolis C(q, qd) qd, gravity G(q), friction F(qd) and their sum,
+//       from ONE forward/backward sweep sharing the link rotations
+//   const JointMat<S>& mass_matrix(model, data, q)               M(q) incl. armature (diagnostic)
+//   const JointVec<S>& coriolis(model, data, q, qd)              C(q, qd) qd       (diagnostic)
+//   S friction_torque(model, joint, qd)                          F_i(qd_i)
+//   void regressor(model, data, q, qd, qdd, Regressor<S>& Y)     tau = Y pi
+//
+// Standard parameters pi (kParamsPerJoint = 14 per joint j, index 14 j + k), link j in its own
+// DH frame, inertia about the frame ORIGIN (not the COM), so the RNEA is linear in pi:
+//   k = 0..5   XX XY XZ YY YZ ZZ    inertia about the link origin [kg m^2]
+//   k = 6..8   MX MY MZ             first moment m c [kg m]
+//   k = 9      M                    mass [kg]
+//   k = 10     IA                   armature N^2 Jm on the joint [kg m^2]
+//   k = 11..13 FC FV FS             Coulomb [N m], viscous [N m s/rad], breakaway excess [N m]
+//
+// Friction (smooth sign, only + - * / and sqrt, so it instantiates in fixed point):
+//   F(qd) = (FC + FS vs^2 / (qd^2 + vs^2)) qd / sqrt(qd^2 + eps^2) + FV qd
+// eps is the smooth-sign width (a pre-sliding zone: torque grows linearly through zero velocity)
+// and vs the velocity over which the breakaway excess FS fades (a rational Stribeck bump). Both
+// are shape constants from the description; the model is linear in FC, FV, FS.
+//
+// Recursion (Craig, outward in link frames; R = R(i-1,i), p = origin of frame i in frame i-1):
+//   w_i   = R^T w_{i-1} + qd_i z
+//   wd_i  = R^T wd_{i-1} + (R^T w_{i-1}) x qd_i z + qdd_i z
+//   vd_i  = R^T (wd_{i-1} x p + w_{i-1} x (w_{i-1} x p) + vd_{i-1}),   vd_0 = -g (gravity)
+//   F_i   = m vd_i + wd_i x h + w_i x (w_i x h),  N_i = I wd_i + w_i x (I w_i) + h x vd_i
+// and inward f_i = F_i + R f_{i+1}, n_i = N_i + R n_{i+1} + p x (R f_{i+1}), tau_i = n_i . z.
+// The split call runs three acceleration chains at once -- qdd only (w = 0), velocity
+// products only, gravity only -- because the recursion is linear in each of them.
+
+#include <array>
+#include <cstddef>
+
+#include "ffdrive/math.hpp"
+#include "ffdrive/robot/description.hpp"
+#include "ffdrive/robot/kinematics.hpp"
+#include "ffdrive/types.hpp"
+
+namespace ffdrive::robot {
+
+inline constexpr int kParamsPerJoint = 14;
+inline constexpr int kNumStdParams = kParamsPerJoint * static_cast<int>(kNumJoints);
+
+enum StdParamIndex : int {
+  kXX = 0,
+  kXY,
+  kXZ,
+  kYY,
+  kYZ,
+  kZZ,
+  kMX,
+  kMY,
+  kMZ,
+  kM,
+  kIA,
+  kFC,
+  kFV,
+  kFS,
+};
+
+inline constexpr std::array<const char*, kParamsPerJoint> kStdParamNames = {
+    "XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M", "IA", "FC", "FV", "FS"};
+
+using StdParams = Eigen::Matrix<double, kNumStdParams, 1>;
+template <typename S>
+using Regressor = Eigen::Matrix<S, static_cast<int>(kNumJoints), kNumStdParams>;
+
+template <typename S>
+struct TorqueTerms {
+  JointVec<S> inertial;  // M(q) qdd, armature included
+  JointVec<S> coriolis;  // C(q, qd) qd
+  JointVec<S> gravity;   // G(q)
+  JointVec<S> friction;  // F(qd)
+  JointVec<S> total;     // their sum
+};
+
+template <typename S>
+struct RneaModel {
+  KinematicModel<S> kin;
+  std::array<S, kNumJoints> mass_kg;
+  std::array<Vec3<S>, kNumJoints> first_moment_kgm;     // m c in the link frame
+  std::array<Mat3<S>, kNumJoints> inertia_origin_kgm2;  // about the link origin
+  JointVec<S> armature_kgm2;
+  JointVec<S> coulomb_Nm, viscous_Nms_per_rad, stribeck_Nm;
+  JointVec<S> stribeck_velocity_sq, smoothing_velocity_sq;  // vs^2, eps^2 [rad^2/s^2]
+  Vec3<S> gravity_m_s2;                                     // in frame 0
+};
+
+template <typename S>
+struct RneaData {
+  std::array<Mat3<S>, kNumJoints> rot;  // R(i-1, i) at the current q
+  // Per link: angular velocity, and (angular, linear) accelerations of each chain.
+  std::array<Vec3<S>, kNumJoints> w, wd, vd;   // full (or one chain when split)
+  std::array<Vec3<S>, kNumJoints> wd_a, vd_a;  // qdd chain
+  std::array<Vec3<S>, kNumJoints> wd_c, vd_c;  // velocity-product chain
+  std::array<Vec3<S>, kNumJoints> vd_g;        // gravity chain (wd_g = 0)
+  std::array<Vec3<S>, kNumJoints> f, n;        // link wrenches (full / one chain)
+  std::array<Vec3<S>, kNumJoints> f_a, n_a, f_c, n_c, f_g, n_g;
+  JointVec<S> tau;
+  JointVec<S> zero;
+  TorqueTerms<S> terms;
+  JointMat<S> mass;
+  RneaData() { zero.setZero(); }
+};
+
+// --- parameters -------------------------------------------------------------------------------
+
+inline StdParams standard_parameters(const Description& d) {
+  StdParams pi = StdParams::Zero();
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    const LinkInertial l = j + 1 == kNumJoints ? link6_with_payload(d) : d.links[j];
+    // Inertia about the link origin: I_o = I_c + m (|c|^2 1 - c c^T).
+    const Mat3<double> io =
+        l.inertia_com_kgm2 + l.mass_kg * (l.com_m.squaredNorm() * Mat3<double>::Identity() -
+                                          l.com_m * l.com_m.transpose());
+    const Eigen::Index b = static_cast<Eigen::Index>(j) * kParamsPerJoint;
+    pi(b + kXX) = io(0, 0);
+    pi(b + kXY) = io(0, 1);
+    pi(b + kXZ) = io(0, 2);
+    pi(b + kYY) = io(1, 1);
+    pi(b + kYZ) = io(1, 2);
+    pi(b + kZZ) = io(2, 2);
+    pi(b + kMX) = l.mass_kg * l.com_m.x();
+    pi(b + kMY) = l.mass_kg * l.com_m.y();
+    pi(b + kMZ) = l.mass_kg * l.com_m.z();
+    pi(b + kM) = l.mass_kg;
+    const Drive& dr = d.drives[j];
+    pi(b + kIA) = dr.armature_kgm2();
+    pi(b + kFC) = dr.coulomb_Nm;
+    pi(b + kFV) = dr.viscous_Nms_per_rad;
+    pi(b + kFS) = dr.stribeck_Nm;
+  }
+  return pi;
+}
+
+template <typename S>
+RneaModel<S> make_rnea_model(const Description& d, const StdParams& pi) {
+  RneaModel<S> m{};
+  m.kin = make_kinematic_model<S>(d);
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    const Eigen::Index b = static_cast<Eigen::Index>(j) * kParamsPerJoint;
+    const Eigen::Index e = static_cast<Eigen::Index>(j);
+    Mat3<double> io;
+    io << pi(b + kXX), pi(b + kXY), pi(b + kXZ), pi(b + kXY), pi(b + kYY), pi(b + kYZ), pi(b + kXZ),
+        pi(b + kYZ), pi(b + kZZ);
+    m.inertia_origin_kgm2[j] = io.cast<S>();
+    m.first_moment_kgm[j] = Vec3<double>(pi(b + kMX), pi(b + kMY), pi(b + kMZ)).cast<S>();
+    m.mass_kg[j] = static_cast<S>(pi(b + kM));
+    m.armature_kgm2(e) = static_cast<S>(pi(b + kIA));
+    m.coulomb_Nm(e) = static_cast<S>(pi(b + kFC));
+    m.viscous_Nms_per_rad(e) = static_cast<S>(pi(b + kFV));
+    m.stribeck_Nm(e) = static_cast<S>(pi(b + kFS));
+    const Drive& dr = d.drives[j];
+    m.stribeck_velocity_sq(e) =
+        static_cast<S>(dr.stribeck_velocity_rad_s * dr.stribeck_velocity_rad_s);
+    m.smoothing_velocity_sq(e) = static_cast<S>(dr.sign_smoothing_rad_s * dr.sign_smoothing_rad_s);
+  }
+  m.gravity_m_s2 = d.gravity_m_s2.cast<S>();
+  return m;
+}
+
+template <typename S>
+RneaModel<S> make_rnea_model(const Description& d) {
+  return make_rnea_model<S>(d, standard_parameters(d));
+}
+
+// --- friction ---------------------------------------------------------------------------------
+
+namespace rnea_detail {
+
+// The three friction basis functions at one joint: Coulomb, viscous, breakaway excess.
+template <typename S>
+void friction_basis(const RneaModel<S>& m, Eigen::Index i, S qd, S& coulomb, S& viscous,
+                    S& stribeck) {
+  const S qd2 = qd * qd;
+  coulomb = qd / math::sqrt(qd2 + m.smoothing_velocity_sq(i));  // smooth sign
+  viscous = qd;
+  stribeck = coulomb * m.stribeck_velocity_sq(i) / (qd2 + m.stribeck_velocity_sq(i));
+}
+
+}  // namespace rnea_detail
+
+template <typename S>
+S friction_torque(const RneaModel<S>& m, Eigen::Index i, S qd) {
+  S c, v, s;
+  rnea_detail::friction_basis(m, i, qd, c, v, s);
+  return m.coulomb_Nm(i) * c + m.viscous_Nms_per_rad(i) * v + m.stribeck_Nm(i) * s;
+}
+
+// --- recursion --------------------------------------------------------------------------------
+
+namespace rnea_detail {
+
+template <typename S>
+void set_rotations(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& q) {
+  for (std::size_t i = 0; i < kNumJoints; ++i) {
+    const S theta = q(static_cast<Eigen::Index>(i)) + m.kin.offset_rad[i];
+    d.rot[i] =
+        dh_rotation(m.kin.cos_alpha[i], m.kin.sin_alpha[i], math::cos(theta), math::sin(theta));
+  }
+}
+
+// One RNEA pass on the rotations already in d.rot: returns n_i . z (no armature, no friction).
+template <typename S>
+void pass(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& qd, const JointVec<S>& qdd,
+          const Vec3<S>& base_acc, JointVec<S>& tau) {
+  Vec3<S> w_prev = Vec3<S>::Zero();
+  Vec3<S> wd_prev = Vec3<S>::Zero();
+  Vec3<S> vd_prev = base_acc;
+  for (std::size_t i = 0; i < kNumJoints; ++i) {
+    const Eigen::Index e = static_cast<Eigen::Index>(i);
+    const Mat3<S>& r = d.rot[i];
+    const Vec3<S>& p = m.kin.origin_m[i];
+    const Vec3<S> w_in = r.transpose() * w_prev;
+    d.w[i] = w_in;
+    d.w[i].z() += qd(e);
+    d.wd[i] = r.transpose() * wd_prev;
+    // (R^T w_{i-1}) x (qd_i z) = qd_i (w_y, -w_x, 0)
+    d.wd[i].x() += w_in.y() * qd(e);
+    d.wd[i].y() -= w_in.x() * qd(e);
+    d.wd[i].z() += qdd(e);
+    d.vd[i] = r.transpose() * (wd_prev.cross(p) + w_prev.cross(w_prev.cross(p)) + vd_prev);
+    const Vec3<S>& h = m.first_moment_kgm[i];
+    const Mat3<S>& inertia = m.inertia_origin_kgm2[i];
+    d.f[i] = m.mass_kg[i] * d.vd[i] + d.wd[i].cross(h) + d.w[i].cross(d.w[i].cross(h));
+    d.n[i] = inertia * d.wd[i] + d.w[i].cross(inertia * d.w[i]) + h.cross(d.vd[i]);
+    w_prev = d.w[i];
+    wd_prev = d.wd[i];
+    vd_prev = d.vd[i];
+  }
+  for (std::size_t k = kNumJoints; k-- > 0;) {
+    if (k + 1 < kNumJoints) {
+      const Mat3<S>& r = d.rot[k + 1];
+      const Vec3<S> f_child = r * d.f[k + 1];
+      d.n[k] += r * d.n[k + 1] + m.kin.origin_m[k + 1].cross(f_child);
+      d.f[k] += f_child;
+    }
+    tau(static_cast<Eigen::Index>(k)) = d.n[k].z();
+  }
+}
+
+}  // namespace rnea_detail
+
+// tau = M(q) qdd + C(q, qd) qd + G(q) + F(qd)   (paper eq. 16; armature on the diagonal)
+template <typename S>
+const JointVec<S>& inverse_dynamics(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& q,
+                                    const JointVec<S>& qd, const JointVec<S>& qdd) {
+  rnea_detail::set_rotations(m, d, q);
+  rnea_detail::pass(m, d, qd, qdd, Vec3<S>(-m.gravity_m_s2), d.tau);
+  for (Eigen::Index i = 0; i < static_cast<Eigen::Index>(kNumJoints); ++i) {
+    d.tau(i) += m.armature_kgm2(i) * qdd(i) + friction_torque(m, i, qd(i));
+  }
+  return d.tau;
+}
+
+// G(q)   (paper eq. 11)
+template <typename S>
+const JointVec<S>& gravity(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& q) {
+  rnea_detail::set_rotations(m, d, q);
+  rnea_detail::pass(m, d, d.zero, d.zero, Vec3<S>(-m.gravity_m_s2), d.tau);
+  return d.tau;
+}
+
+// C(q, qd) qd, centrifugal and Coriolis (diagnostic).
+template <typename S>
+const JointVec<S>& coriolis(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& q,
+                            const JointVec<S>& qd) {
+  rnea_detail::set_rotations(m, d, q);
+  rnea_detail::pass(m, d, qd, d.zero, Vec3<S>(Vec3<S>::Zero()), d.tau);
+  return d.tau;
+}
+
+// M(q), armature included (diagnostic): one acceleration-only pass per column.
+template <typename S>
+const JointMat<S>& mass_matrix(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& q) {
+  rnea_detail::set_rotations(m, d, q);
+  JointVec<S> unit = JointVec<S>::Zero();
+  for (Eigen::Index j = 0; j < static_cast<Eigen::Index>(kNumJoints); ++j) {
+    unit(j) = S(1);
+    rnea_detail::pass(m, d, d.zero, unit, Vec3<S>(Vec3<S>::Zero()), d.tau);
+    d.mass.col(j) = d.tau;
+    d.mass(j, j) += m.armature_kgm2(j);
+    unit(j) = S(0);
+  }
+  return d.mass;
+}
+
+// The four terms of eq. 16 separately, from one sweep: three acceleration chains share the
+// rotations and the velocity chain.
+template <typename S>
+const TorqueTerms<S>& inverse_dynamics_terms(const RneaModel<S>& m, RneaData<S>& d,
+                                             const JointVec<S>& q, const JointVec<S>& qd,
+                                             const JointVec<S>& qdd) {
+  rnea_detail::set_rotations(m, d, q);
+  Vec3<S> w_prev = Vec3<S>::Zero();
+  Vec3<S> wd_a_prev = Vec3<S>::Zero(), vd_a_prev = Vec3<S>::Zero();
+  Vec3<S> wd_c_prev = Vec3<S>::Zero(), vd_c_prev = Vec3<S>::Zero();
+  Vec3<S> vd_g_prev = -m.gravity_m_s2;
+  for (std::size_t i = 0; i < kNumJoints; ++i) {
+    const Eigen::Index e = static_cast<Eigen::Index>(i);
+    const Mat3<S>& r = d.rot[i];
+    const Mat3<S> rt = r.transpose();
+    const Vec3<S>& p = m.kin.origin_m[i];
+    const Vec3<S>& h = m.first_moment_kgm[i];
+    const Mat3<S>& inertia = m.inertia_origin_kgm2[i];
+    const Vec3<S> w_in = rt * w_prev;
+    d.w[i] = w_in;
+    d.w[i].z() += qd(e);
+    // qdd chain (no velocity).
+    d.wd_a[i] = rt * wd_a_prev;
+    d.wd_a[i].z() += qdd(e);
+    d.vd_a[i] = rt * (wd_a_prev.cross(p) + vd_a_prev);
+    // Velocity-product chain.
+    d.wd_c[i] = rt * wd_c_prev;
+    d.wd_c[i].x() += w_in.y() * qd(e);
+    d.wd_c[i].y() -= w_in.x() * qd(e);
+    d.vd_c[i] = rt * (wd_c_prev.cross(p) + w_prev.cross(w_prev.cross(p)) + vd_c_prev);
+    // Gravity chain (no rotation rates).
+    d.vd_g[i] = rt * vd_g_prev;
+    const Vec3<S>& w = d.w[i];
+    d.f_a[i] = m.mass_kg[i] * d.vd_a[i] + d.wd_a[i].cross(h);
+    d.n_a[i] = inertia * d.wd_a[i] + h.cross(d.vd_a[i]);
+    d.f_c[i] = m.mass_kg[i] * d.vd_c[i] + d.wd_c[i].cross(h) + w.cross(w.cross(h));
+    d.n_c[i] = inertia * d.wd_c[i] + w.cross(inertia * w) + h.cross(d.vd_c[i]);
+    d.f_g[i] = m.mass_kg[i] * d.vd_g[i];
+    d.n_g[i] = h.cross(d.vd_g[i]);
+    w_prev = w;
+    wd_a_prev = d.wd_a[i];
+    vd_a_prev = d.vd_a[i];
+    wd_c_prev = d.wd_c[i];
+    vd_c_prev = d.vd_c[i];
+    vd_g_prev = d.vd_g[i];
+  }
+  for (std::size_t k = kNumJoints; k-- > 0;) {
+    if (k + 1 < kNumJoints) {
+      const Mat3<S>& r = d.rot[k + 1];
+      const Vec3<S>& p = m.kin.origin_m[k + 1];
+      const Vec3<S> fa = r * d.f_a[k + 1];
+      const Vec3<S> fc = r * d.f_c[k + 1];
+      const Vec3<S> fg = r * d.f_g[k + 1];
+      d.n_a[k] += r * d.n_a[k + 1] + p.cross(fa);
+      d.n_c[k] += r * d.n_c[k + 1] + p.cross(fc);
+      d.n_g[k] += r * d.n_g[k + 1] + p.cross(fg);
+      d.f_a[k] += fa;
+      d.f_c[k] += fc;
+      d.f_g[k] += fg;
+    }
+    const Eigen::Index e = static_cast<Eigen::Index>(k);
+    d.terms.inertial(e) = d.n_a[k].z() + m.armature_kgm2(e) * qdd(e);
+    d.terms.coriolis(e) = d.n_c[k].z();
+    d.terms.gravity(e) = d.n_g[k].z();
+    d.terms.friction(e) = friction_torque(m, e, qd(e));
+  }
+  d.terms.total = d.terms.inertial + d.terms.coriolis + d.terms.gravity + d.terms.friction;
+  return d.terms;
+}
+
+// --- regressor --------------------------------------------------------------------------------
+
+// tau = Y(q, qd, qdd) pi with pi laid out as standard_parameters(). Uses the full chain in
+// d.w / d.wd / d.vd; each link's wrench is linear in its 10 parameters and is carried inward to
+// every joint at or below it.
+template <typename S>
+void regressor(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& q, const JointVec<S>& qd,
+               const JointVec<S>& qdd, Regressor<S>& y) {
+  rnea_detail::set_rotations(m, d, q);
+  // Kinematic chain only (wrenches from pass() are discarded).
+  rnea_detail::pass(m, d, qd, qdd, Vec3<S>(-m.gravity_m_s2), d.tau);
+  y.setZero();
+  using Block = Eigen::Matrix<S, 3, 10>;
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    const Vec3<S>& w = d.w[j];
+    const Vec3<S>& wd = d.wd[j];
+    const Vec3<S>& vd = d.vd[j];
+    Block af = Block::Zero();  // force on link j per parameter
+    Block an = Block::Zero();  // moment about origin j per parameter
+    // Inertia entries: n = E wd + w x (E w) for each symmetric basis matrix E.
+    const int idx[6][2] = {{0, 0}, {0, 1}, {0, 2}, {1, 1}, {1, 2}, {2, 2}};
+    for (int k = 0; k < 6; ++k) {
+      Mat3<S> basis = Mat3<S>::Zero();
+      basis(idx[k][0], idx[k][1]) = S(1);
+      basis(idx[k][1], idx[k][0]) = S(1);
+      an.col(k) = basis * wd + w.cross(basis * w);
+    }
+    // First moment: f = wd x h + w x (w x h), n = h x vd.
+    for (int k = 0; k < 3; ++k) {
+      Vec3<S> unit = Vec3<S>::Zero();
+      unit(k) = S(1);
+      af.col(kMX + k) = wd.cross(unit) + w.cross(w.cross(unit));
+      an.col(kMX + k) = unit.cross(vd);
+    }
+    af.col(kM) = vd;
+    // Carry link j's wrench inward to joints j, j-1, ..., 0.
+    for (std::size_t i = j + 1; i-- > 0;) {
+      const Eigen::Index row = static_cast<Eigen::Index>(i);
+      y.template block<1, 10>(row, static_cast<Eigen::Index>(j) * kParamsPerJoint) = an.row(2);
+      if (i > 0) {
+        const Mat3<S>& r = d.rot[i];
+        const Vec3<S>& p = m.kin.origin_m[i];
+        const Block f_parent = r * af;
+        Block n_parent = r * an;
+        for (int k = 0; k < 10; ++k) {
+          n_parent.col(k) += p.cross(Vec3<S>(f_parent.col(k)));
+        }
+        af = f_parent;
+        an = n_parent;
+      }
+    }
+    const Eigen::Index e = static_cast<Eigen::Index>(j);
+    const Eigen::Index b = e * kParamsPerJoint;
+    S c, v, s;
+    rnea_detail::friction_basis(m, e, qd(e), c, v, s);
+    y(e, b + kIA) = qdd(e);
+    y(e, b + kFC) = c;
+    y(e, b + kFV) = v;
+    y(e, b + kFS) = s;
+  }
+}
+
+}  // namespace ffdrive::robot
