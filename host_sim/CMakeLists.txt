@@ -5,6 +5,7 @@
 find_package(Simbody REQUIRED)
 
 file(GLOB FFDRIVE_SIM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+ffdrive_simbody_sources_cxx17(${FFDRIVE_SIM_SOURCES})
 if(FFDRIVE_SIM_SOURCES)
   add_library(ffdrive_sim_lib STATIC ${FFDRIVE_SIM_SOURCES})
 else()
@@ -26,6 +27,7 @@ target_include_directories(ffdrive_sim_lib SYSTEM ${_scope} ${Simbody_INCLUDE_DI
 file(GLOB FFDRIVE_APPS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/apps/*.cpp)
 foreach(app ${FFDRIVE_APPS})
   get_filename_component(name ${app} NAME_WE)
+  ffdrive_simbody_sources_cxx17(${app})
   add_executable(${name} ${app})
   target_link_libraries(${name} PRIVATE ffdrive_sim_lib)
   target_compile_options(${name} PRIVATE -UNDEBUG)
