@@ -1,0 +1,118 @@
+#pragma once
+// Controller configuration, status and telemetry: separate structs, each described once
+// (style.md §10), so parameter files, CAN registers and logs share one definition.
+
+#include <array>
+#include <cstdint>
+
+#include "ffdrive/control/faults.hpp"
+#include "ffdrive/control/state_machine.hpp"
+#include "ffdrive/traj/angle_q28.hpp"
+#include "ffdrive/types.hpp"
+
+namespace ffdrive::control {
+
+// The three control laws of the paper.
+enum class Method : std::uint8_t {
+  kPd,        // eq. 1:      τ = Kp e + Kd ė
+  kGravity,   // eq. 11–12:  τ = G(q*) + Kp e + Kd ė
+  kComplete,  // eq. 16–17:  τ = M(q*)q̈* + C(q*, q̇*)q̇* + G(q*) + F(q̇*) + Kp e + Kd ė
+};
+inline constexpr int kNumMethods = 3;
+
+constexpr const char* to_string(Method m) {
+  switch (m) {
+    case Method::kPd:
+      return "pd";
+    case Method::kGravity:
+      return "gravity";
+    case Method::kComplete:
+      return "complete";
+  }
+  return "?";
+}
+
+template <typename S>
+struct Gains {
+  JointVec<S> kp_Nm_per_rad = JointVec<S>::Zero();
+  JointVec<S> kd_Nms_per_rad = JointVec<S>::Zero();
+};
+
+// Limits every queued point is checked against (Q3.28).
+struct ReferenceLimits {
+  traj::JointVecQ28 q_min_q28 = traj::JointVecQ28::Constant(-INT32_MAX);
+  traj::JointVecQ28 q_max_q28 = traj::JointVecQ28::Constant(INT32_MAX);
+  traj::JointVecQ28 max_step_q28 = traj::JointVecQ28::Constant(INT32_MAX);  // qd_max·T
+};
+
+template <typename S>
+struct ControllerConfig {
+  Gains<S> gains;
+  Method method = Method::kGravity;
+  // Encoders: counts per motor revolution × gear ratio, zero position and sense per joint.
+  std::array<double, kNumJoints> counts_per_joint_rev{};
+  std::array<std::int64_t, kNumJoints> zero_counts{};
+  std::array<std::int32_t, kNumJoints> direction{1, 1, 1, 1, 1, 1};
+  JointVec<S> gear_ratio = JointVec<S>::Ones();
+  // Joint-side torque limit = motor peak torque × gear ratio. Saturation is counted.
+  JointVec<S> torque_limit_Nm = JointVec<S>::Zero();
+  // Every queued point is checked against these before it can become a setpoint.
+  ReferenceLimits reference_limits;
+  // Following-error bound per joint; above it the controller latches kFollowingError.
+  JointVec<S> max_following_error_rad = JointVec<S>::Constant(S(0.2));
+  // Start is refused when the first queued point is farther than this from the held point.
+  S start_tolerance_rad = S(1e-3);
+  // A method switch blends the feedforward over this many ticks (no torque step).
+  std::uint32_t method_blend_ticks = 200;
+  // A stop ramps the path speed from 1 to 0 over this many ticks (controlled deceleration).
+  std::uint32_t stop_ramp_ticks = 150;
+  // Tick budget in cycles of the HAL's counter; a longer tick is a counted overrun.
+  std::uint32_t tick_budget_cycles = 500'000;
+};
+
+// Torque terms of one tick, kept apart for telemetry and logs (joint side, N·m).
+template <typename S>
+struct TorqueBreakdown {
+  JointVec<S> pd = JointVec<S>::Zero();
+  JointVec<S> gravity = JointVec<S>::Zero();
+  JointVec<S> inertial = JointVec<S>::Zero();
+  JointVec<S> coriolis = JointVec<S>::Zero();
+  JointVec<S> friction = JointVec<S>::Zero();
+  JointVec<S> command = JointVec<S>::Zero();  // after saturation
+};
+
+enum class Stage : std::uint8_t { kEncoders, kReference, kFeedforward, kFeedback, kOutput };
+inline constexpr int kNumStages = 5;
+
+struct StageTimers {
+  std::array<std::uint32_t, kNumStages> last_cycles{};
+  std::array<std::uint32_t, kNumStages> max_cycles{};
+  std::uint32_t tick_last_cycles = 0;
+  std::uint32_t tick_max_cycles = 0;
+  std::uint32_t overruns = 0;
+};
+
+template <typename S>
+struct ControllerStatus {
+  std::uint32_t tick = 0;
+  State state = State::kBoot;
+  Method method = Method::kGravity;
+  std::uint32_t faults = 0;         // active latched causes (bits of Fault)
+  std::uint32_t fault_history = 0;  // every cause seen since boot
+  Refusal last_refusal = Refusal::kNone;
+  std::uint32_t refused_commands = 0;
+  // Reference actually tracked this tick (the point queued two ticks earlier, spec §2).
+  JointVec<S> q_ref_rad = JointVec<S>::Zero();
+  JointVec<S> qd_ref_rad_s = JointVec<S>::Zero();
+  JointVec<S> qdd_ref_rad_s2 = JointVec<S>::Zero();
+  JointVec<S> q_rad = JointVec<S>::Zero();  // measured, from the motor encoders
+  JointVec<S> qd_rad_s = JointVec<S>::Zero();
+  JointVec<S> error_rad = JointVec<S>::Zero();  // q* − q
+  TorqueBreakdown<S> torque;
+  std::uint8_t saturated_mask = 0;  // bit j: joint j hit its torque limit this tick
+  std::uint32_t saturated_ticks = 0;
+  std::uint32_t reference_index = 0;  // points consumed from the queue in this trajectory
+  StageTimers timers;
+};
+
+}  // namespace ffdrive::control

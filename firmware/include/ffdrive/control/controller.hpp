@@ -1,0 +1,415 @@
+#pragma once
+// The 1 ms control tick (spec §1, §6; paper eq. 1, 11–12, 16–17):
+//
+//   encoder counts -> joint angles (gear, zero, sense; integers)
+//   -> reference (q*, q̇*, q̈*) from the difference queue (or the held point)
+//   -> feedforward by method: none | G(q*) | M(q*)q̈* + C(q*, q̇*)q̇* + G(q*) + F(q̇*)
+//   -> PD on the measured state -> torque limits -> motor torque commands
+//
+// `Controller<S>` is templated on the scalar (double reference, float on the M4F, fixed point
+// on the M3). It owns no hardware: `tick` takes the encoder counts and a cycle counter and
+// returns the motor torques; the caller (ISR on target, lockstep loop on host) moves them.
+// No heap, no exceptions, bounded time: every branch of the tick does the same work or less.
+
+#include <cstdint>
+
+#include "ffdrive/control/config.hpp"
+#include "ffdrive/control/encoder.hpp"
+#include "ffdrive/control/feedforward.hpp"
+#include "ffdrive/control/reference.hpp"
+#include "ffdrive/control/state_machine.hpp"
+#include "ffdrive/math.hpp"
+#include "ffdrive/traj/angle_q28.hpp"
+
+namespace ffdrive::control {
+
+struct TickInput {
+  std::uint32_t tick = 0;  // the tick number, passed in (time is an argument)
+  std::array<std::uint32_t, kNumJoints> encoder_raw{};
+  bool encoder_read_ok = true;
+};
+
+template <typename S>
+struct TickOutput {
+  std::array<S, kNumJoints> motor_torque_Nm{};  // to the current loops (motor side)
+  bool power_stage_on = false;
+};
+
+template <typename S>
+class Controller {
+ public:
+  using Queue = typename ReferenceStage<S>::Queue;
+
+  Controller(const ControllerConfig<S>& config, const typename Feedforward<S>::Model& model)
+      : config_(config), feedforward_(model) {
+    for (std::size_t j = 0; j < kNumJoints; ++j) {
+      calibration_[j] = make_encoder_calibration(config.counts_per_joint_rev[j],
+                                                 config.zero_counts[j], config.direction[j]);
+    }
+    reference_.set_limits(config.reference_limits);
+    status_.method = config.method;
+    method_from_ = config.method;
+  }
+
+  // ---- Commands (outside the tick, same thread or between ticks) ----
+
+  Refusal enable() { return offer(Event::kCmdEnable); }
+  Refusal disable() { return offer(Event::kCmdDisable); }
+
+  // Starts the queued trajectory from the held point.
+  Refusal start() {
+    if (status_.state == State::kHolding) {
+      traj::JointVecQ28 first;
+      if (!reference_.peek_first(first))
+        return refuse(Refusal::kNoTrajectory);
+      for (Eigen::Index j = 0; j < static_cast<Eigen::Index>(kNumJoints); ++j) {
+        const S gap = traj::q28_to_rad<S>(static_cast<std::int64_t>(first(j)) - hold_q28_(j));
+        if (gap > config_.start_tolerance_rad || -gap > config_.start_tolerance_rad) {
+          return refuse(Refusal::kStartTooFar);
+        }
+      }
+    }
+    const Refusal r = offer(Event::kCmdStart);
+    if (r == Refusal::kNone)
+      reference_.start();
+    return r;
+  }
+
+  Refusal stop() {
+    const Refusal r = offer(Event::kCmdStop);
+    if (r == Refusal::kNone)
+      reference_.begin_stop(config_.stop_ramp_ticks);
+    return r;
+  }
+
+  Refusal set_method(Method m) {
+    switch (m) {
+      case Method::kPd:
+      case Method::kGravity:
+      case Method::kComplete:
+        break;
+      default:
+        return refuse(Refusal::kBadArgument);
+    }
+    const Refusal r = offer(Event::kCmdSetMethod);
+    if (r != Refusal::kNone)
+      return r;
+    if (m != status_.method) {
+      // Blend from what is applied now to the new law: no torque step at a switch.
+      method_from_ = status_.method;
+      blend_left_ = config_.method_blend_ticks;
+      status_.method = m;
+    }
+    return r;
+  }
+
+  Refusal set_gains(const Gains<S>& g) {
+    for (Eigen::Index j = 0; j < static_cast<Eigen::Index>(kNumJoints); ++j) {
+      const S kp = g.kp_Nm_per_rad(j);
+      const S kd = g.kd_Nms_per_rad(j);
+      // Negative, NaN (fails >=) or absurd gains never reach the tick.
+      if (!(kp >= S(0)) || !(kd >= S(0)) || kp > S(1e7) || kd > S(1e6)) {
+        return refuse(Refusal::kBadArgument);
+      }
+    }
+    const Refusal r = offer(Event::kCmdSetGains);
+    if (r == Refusal::kNone)
+      config_.gains = g;
+    return r;
+  }
+
+  Refusal clear_fault() {
+    if (status_.state == State::kFault && active_causes() != 0u) {
+      return refuse(Refusal::kCauseActive);
+    }
+    const Refusal r = offer(Event::kCmdClearFault);
+    if (r == Refusal::kNone)
+      status_.faults = 0u;
+    return r;
+  }
+
+  // The reference queue's producer side (planner or bus): see ReferenceStage.
+  Queue& queue() { return reference_.queue(); }
+
+  // ---- The tick ----
+
+  template <typename CycleCounter>
+  const TickOutput<S>& tick(const TickInput& in, CycleCounter& clock) {
+    const std::uint32_t t0 = clock.cycle_count();
+    std::uint32_t t_prev = t0;
+    auto lap = [&](Stage s) {
+      const std::uint32_t now = clock.cycle_count();
+      const std::uint32_t dt = now - t_prev;  // wrapping counter: unsigned difference
+      auto& tm = status_.timers;
+      tm.last_cycles[static_cast<std::size_t>(s)] = dt;
+      if (dt > tm.max_cycles[static_cast<std::size_t>(s)]) {
+        tm.max_cycles[static_cast<std::size_t>(s)] = dt;
+      }
+      t_prev = now;
+    };
+
+    status_.tick = in.tick;
+    read_encoders(in);
+    lap(Stage::kEncoders);
+
+    update_reference();
+    lap(Stage::kReference);
+
+    compute_feedforward();
+    lap(Stage::kFeedforward);
+
+    compute_feedback();
+    lap(Stage::kFeedback);
+
+    write_output();
+    lap(Stage::kOutput);
+
+    auto& tm = status_.timers;
+    tm.tick_last_cycles = t_prev - t0;
+    if (tm.tick_last_cycles > tm.tick_max_cycles)
+      tm.tick_max_cycles = tm.tick_last_cycles;
+    if (tm.tick_last_cycles > config_.tick_budget_cycles) {
+      ++tm.overruns;
+      status_.fault_history |= bits(Fault::kTickOverrun);
+    }
+    return output_;
+  }
+
+  const ControllerStatus<S>& status() const { return status_; }
+  const ControllerConfig<S>& config() const { return config_; }
+  State state() const { return status_.state; }
+
+ private:
+  static constexpr Eigen::Index kN = static_cast<Eigen::Index>(kNumJoints);
+
+  Refusal refuse(Refusal r) {
+    status_.last_refusal = r;
+    ++status_.refused_commands;
+    return r;
+  }
+
+  Refusal offer(Event e) {
+    const Transition t = transition(status_.state, e);
+    if (t.refusal != Refusal::kNone)
+      return refuse(t.refusal);
+    enter(t.next);
+    status_.last_refusal = Refusal::kNone;
+    return Refusal::kNone;
+  }
+
+  void raise(Fault f) {
+    status_.faults |= bits(f);
+    status_.fault_history |= bits(f);
+    if (status_.state != State::kFault)
+      enter(transition(status_.state, Event::kFaultDetected).next);
+  }
+
+  // Causes still present now (a fault clears only once its cause is gone).
+  std::uint32_t active_causes() const {
+    std::uint32_t c = 0;
+    if (!encoders_ok_)
+      c |= bits(Fault::kEncoderInvalid);
+    return c;
+  }
+
+  void enter(State next) {
+    const State prev = status_.state;
+    status_.state = next;
+    if (next == State::kHolding && prev != State::kHolding) {
+      // Hold where the reference is now (end of path, stop point) or where the arm is.
+      hold_q28_ = (prev == State::kTracking || prev == State::kStopping) ? ref_q28_ : q_q28_;
+      reference_.flush();
+    }
+    if (next == State::kDisabled || next == State::kFault)
+      reference_.flush();
+  }
+
+  void read_encoders(const TickInput& in) {
+    encoders_ok_ = in.encoder_read_ok;
+    for (std::size_t j = 0; j < kNumJoints; ++j) {
+      if (!encoder_[j].initialised()) {
+        if (in.encoder_read_ok)
+          encoder_[j].init(in.encoder_raw[j]);
+      } else if (in.encoder_read_ok) {
+        encoder_[j].update(in.encoder_raw[j]);
+      }
+      const std::int64_t q = encoder_[j].angle_q28(calibration_[j]);
+      const auto i = static_cast<Eigen::Index>(j);
+      // Velocity from the exact integer difference of consecutive angles.
+      qd_meas_(i) = traj::q28_to_rad<S>(q - q_q28_(i)) * S(1.0 / kTick_s);
+      q_q28_(i) = q;
+      status_.q_rad(i) = traj::q28_to_rad<S>(q);
+    }
+    if (!first_read_done_) {
+      qd_meas_.setZero();
+      first_read_done_ = encoders_ok_;
+    }
+    status_.qd_rad_s = qd_meas_;
+    if (status_.state == State::kBoot && encoders_ok_)
+      offer(Event::kEncodersValid);
+    if (!encoders_ok_ && status_.state != State::kBoot)
+      raise(Fault::kEncoderInvalid);
+  }
+
+  void update_reference() {
+    switch (status_.state) {
+      case State::kBoot:
+      case State::kDisabled:
+      case State::kFault:
+        // Follow the arm so that enabling is bumpless.
+        ref_q28_ = q_q28_;
+        qd_ref_.setZero();
+        qdd_ref_.setZero();
+        break;
+      case State::kHolding:
+        ref_q28_ = hold_q28_;
+        qd_ref_.setZero();
+        qdd_ref_.setZero();
+        break;
+      case State::kTracking:
+      case State::kStopping: {
+        const RefSample<S> r = reference_.next();
+        switch (r.status) {
+          case RefStatus::kOk:
+          case RefStatus::kLast:
+          case RefStatus::kStopped:
+            for (Eigen::Index j = 0; j < kN; ++j)
+              ref_q28_(j) = r.q_q28(j);
+            qd_ref_ = r.qd_rad_s;
+            qdd_ref_ = r.qdd_rad_s2;
+            ++status_.reference_index;
+            if (r.status == RefStatus::kLast) {
+              offer(status_.state == State::kTracking ? Event::kTrajectoryDone : Event::kStopDone);
+            } else if (r.status == RefStatus::kStopped) {
+              offer(Event::kStopDone);
+            }
+            break;
+          case RefStatus::kInvalid:
+            // A point outside Table 1 or jumping too far: refused, never tracked.
+            qd_ref_.setZero();
+            qdd_ref_.setZero();
+            raise(Fault::kReferenceInvalid);
+            break;
+          case RefStatus::kUnderflow:
+            // Keep the last point; the trajectory is broken: controlled stop (cat. 1).
+            qd_ref_.setZero();
+            qdd_ref_.setZero();
+            raise(Fault::kQueueUnderflow);
+            break;
+        }
+        break;
+      }
+    }
+    for (Eigen::Index j = 0; j < kN; ++j)
+      status_.q_ref_rad(j) = traj::q28_to_rad<S>(ref_q28_(j));
+    status_.qd_ref_rad_s = qd_ref_;
+    status_.qdd_ref_rad_s2 = qdd_ref_;
+  }
+
+  void compute_feedforward() {
+    auto& tq = status_.torque;
+    if (!torque_enabled(status_.state)) {
+      tq.gravity.setZero();
+      tq.inertial.setZero();
+      tq.coriolis.setZero();
+      tq.friction.setZero();
+      return;
+    }
+    // One sweep gives every term on the reference (never on the measured state, spec §1).
+    const auto& terms = feedforward_.terms(status_.q_ref_rad, qd_ref_, qdd_ref_);
+    S w_new = S(1);
+    if (blend_left_ > 0u) {
+      w_new = S(1) - S(static_cast<float>(blend_left_)) /
+                         S(static_cast<float>(config_.method_blend_ticks + 1u));
+      --blend_left_;
+    }
+    const S w_old = S(1) - w_new;
+    const S g = weight(status_.method, true) * w_new + weight(method_from_, true) * w_old;
+    const S d = weight(status_.method, false) * w_new + weight(method_from_, false) * w_old;
+    tq.gravity = terms.gravity * g;
+    tq.inertial = terms.inertial * d;
+    tq.coriolis = terms.coriolis * d;
+    tq.friction = terms.friction * d;
+  }
+
+  // Share of the gravity term (gravity = true) or of the motion terms in each method.
+  static S weight(Method m, bool gravity) {
+    switch (m) {
+      case Method::kPd:
+        return S(0);
+      case Method::kGravity:
+        return gravity ? S(1) : S(0);
+      case Method::kComplete:
+        return S(1);
+    }
+    return S(0);
+  }
+
+  void compute_feedback() {
+    auto& tq = status_.torque;
+    for (Eigen::Index j = 0; j < kN; ++j) {
+      // Position error from the exact integer difference (spec §2), then scaled.
+      const S e = traj::q28_to_rad<S>(ref_q28_(j) - q_q28_(j));
+      status_.error_rad(j) = e;
+      tq.pd(j) = config_.gains.kp_Nm_per_rad(j) * e +
+                 config_.gains.kd_Nms_per_rad(j) * (qd_ref_(j) - qd_meas_(j));
+      if (torque_enabled(status_.state) &&
+          (e > config_.max_following_error_rad(j) || -e > config_.max_following_error_rad(j))) {
+        raise(Fault::kFollowingError);
+      }
+    }
+  }
+
+  void write_output() {
+    auto& tq = status_.torque;
+    status_.saturated_mask = 0;
+    const bool on = torque_enabled(status_.state);
+    for (Eigen::Index j = 0; j < kN; ++j) {
+      S t = tq.pd(j) + tq.gravity(j) + tq.inertial(j) + tq.coriolis(j) + tq.friction(j);
+      if (!(t == t)) {  // NaN never leaves the tick
+        raise(Fault::kNonFinite);
+        t = S(0);
+      }
+      const S lim = config_.torque_limit_Nm(j);
+      if (t > lim) {
+        t = lim;
+        status_.saturated_mask = static_cast<std::uint8_t>(status_.saturated_mask | (1u << j));
+      } else if (t < -lim) {
+        t = -lim;
+        status_.saturated_mask = static_cast<std::uint8_t>(status_.saturated_mask | (1u << j));
+      }
+      tq.command(j) = on && torque_enabled(status_.state) ? t : S(0);
+    }
+    if (status_.saturated_mask != 0u && on)
+      ++status_.saturated_ticks;
+    output_.power_stage_on = torque_enabled(status_.state);
+    for (std::size_t j = 0; j < kNumJoints; ++j) {
+      const auto i = static_cast<Eigen::Index>(j);
+      const S motor = tq.command(i) / config_.gear_ratio(i);
+      output_.motor_torque_Nm[j] = config_.direction[j] < 0 ? -motor : motor;
+    }
+  }
+
+  ControllerConfig<S> config_;
+  Feedforward<S> feedforward_;
+  ReferenceStage<S> reference_;
+  std::array<EncoderCalibration, kNumJoints> calibration_{};
+  std::array<JointEncoder, kNumJoints> encoder_{};
+  Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1> q_q28_ =
+      Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1>::Zero();
+  Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1> ref_q28_ =
+      Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1>::Zero();
+  Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1> hold_q28_ =
+      Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1>::Zero();
+  JointVec<S> qd_meas_ = JointVec<S>::Zero();
+  JointVec<S> qd_ref_ = JointVec<S>::Zero();
+  JointVec<S> qdd_ref_ = JointVec<S>::Zero();
+  bool encoders_ok_ = false;
+  bool first_read_done_ = false;
+  Method method_from_ = Method::kGravity;
+  std::uint32_t blend_left_ = 0;
+  ControllerStatus<S> status_;
+  TickOutput<S> output_;
+};
+
+}  // namespace ffdrive::control

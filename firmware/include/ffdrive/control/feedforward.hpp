@@ -1,0 +1,27 @@
+#pragma once
+// The feedforward of the tick, evaluated on the reference (q*, q̇*, q̈*), never on the measured
+// state (spec §1): one RNEA sweep returns every term of eq. 16 apart — M(q*)q̈*, C(q*, q̇*)q̇*,
+// G(q*) and F(q̇*) — so the telemetry can show each and the method picks which to apply.
+
+#include "ffdrive/robot/rnea.hpp"
+
+namespace ffdrive::control {
+
+template <typename S>
+class Feedforward {
+ public:
+  using Model = robot::RneaModel<S>;
+
+  explicit Feedforward(const Model& model) : model_(model) {}
+
+  const robot::TorqueTerms<S>& terms(const JointVec<S>& q, const JointVec<S>& qd,
+                                     const JointVec<S>& qdd) {
+    return robot::inverse_dynamics_terms(model_, data_, q, qd, qdd);
+  }
+
+ private:
+  const Model& model_;
+  robot::RneaData<S> data_;
+};
+
+}  // namespace ffdrive::control
