@@ -1,0 +1,99 @@
+#pragma once
+// Joint angles as Q3.28 integers (spec §2): 1 rad = 2^28 LSB, range just under ±8 rad, which
+// covers J6's ±2π (Table 1) with margin, and a resolution of 3.7e-9 rad. The difference queue
+// takes its five-point sums on these integers, so the differences are exact and only the final
+// scaling rounds.
+
+#include <cstdint>
+
+#include "ffdrive/types.hpp"
+
+namespace ffdrive::traj {
+
+using angle_q28 = std::int32_t;
+using JointVecQ28 = Eigen::Matrix<angle_q28, static_cast<int>(kNumJoints), 1>;
+
+inline constexpr int kQ28FracBits = 28;
+inline constexpr std::int64_t kQ28One = std::int64_t{1} << kQ28FracBits;  // LSB per rad
+// Largest magnitude accepted: the int32 limit, 2^31 - 1 LSB = 7.99999999627 rad.
+inline constexpr double kQ28MaxRad = 2147483647.0 / 268435456.0;
+
+enum class AngleStatus : std::uint8_t {
+  kOk,
+  kNotFinite,   // NaN or ±Inf: never becomes an angle
+  kOutOfRange,  // |angle| above kQ28MaxRad
+};
+
+// rad -> Q3.28, rounded to nearest. Refuses NaN, ±Inf and |x| > kQ28MaxRad; `out` is left
+// untouched on refusal.
+template <typename S>
+inline AngleStatus rad_to_q28(S angle_rad, angle_q28& out) {
+  // NaN fails every comparison, and Inf - Inf is NaN: both fall into the refusal without
+  // <cmath>, so a fixed-point S (always finite) passes straight through.
+  const S zero_if_finite = angle_rad - angle_rad;
+  if (!(zero_if_finite == zero_if_finite)) {
+    return AngleStatus::kNotFinite;
+  }
+  const S max_rad = S(kQ28MaxRad);
+  if (angle_rad > max_rad || angle_rad < -max_rad) {
+    return AngleStatus::kOutOfRange;
+  }
+  const S scaled = angle_rad * S(static_cast<double>(kQ28One));
+  // Round half away from zero; the magnitude check above keeps the result inside int32.
+  const std::int64_t r = scaled >= S(0) ? static_cast<std::int64_t>(scaled + S(0.5))
+                                        : -static_cast<std::int64_t>(-scaled + S(0.5));
+  if (r > INT32_MAX || r < -INT32_MAX) {
+    return AngleStatus::kOutOfRange;  // rounding at the very edge
+  }
+  out = static_cast<angle_q28>(r);
+  return AngleStatus::kOk;
+}
+
+// Q3.28 (or any Q.28 sum held in int64, e.g. a five-point difference sum) -> rad as S.
+// The integer part and the fraction are converted separately so a fixed-point S never has to
+// hold the raw LSB count, only values of the size of the result.
+template <typename S>
+inline S q28_to_rad(std::int64_t value_q28) {
+  const bool negative = value_q28 < 0;
+  // Magnitude in unsigned arithmetic: well defined even for INT64_MIN.
+  const std::uint64_t mag = negative ? std::uint64_t{0} - static_cast<std::uint64_t>(value_q28)
+                                     : static_cast<std::uint64_t>(value_q28);
+  const std::uint64_t whole = mag >> kQ28FracBits;
+  const std::uint64_t frac = mag & static_cast<std::uint64_t>(kQ28One - 1);
+  // whole < 2^36 for any int64: split it so each piece fits an int32 conversion.
+  const S whole_s = S(static_cast<std::int32_t>(whole >> 16)) * S(65536) +
+                    S(static_cast<std::int32_t>(whole & 0xFFFFu));
+  const S frac_s = S(static_cast<std::int32_t>(frac)) * S(1.0 / static_cast<double>(kQ28One));
+  const S r = whole_s + frac_s;
+  return negative ? -r : r;
+}
+
+// Whole-vector conversion; stops at the first joint refused and reports it in `bad_joint`.
+template <typename S>
+inline AngleStatus rad_to_q28(const JointVec<S>& q_rad, JointVecQ28& out,
+                              std::size_t* bad_joint = nullptr) {
+  JointVecQ28 tmp;
+  for (std::size_t i = 0; i < kNumJoints; ++i) {
+    const AngleStatus st =
+        rad_to_q28(q_rad(static_cast<Eigen::Index>(i)), tmp(static_cast<Eigen::Index>(i)));
+    if (st != AngleStatus::kOk) {
+      if (bad_joint != nullptr) {
+        *bad_joint = i;
+      }
+      return st;
+    }
+  }
+  out = tmp;
+  return AngleStatus::kOk;
+}
+
+template <typename S>
+inline JointVec<S> q28_to_rad(const JointVecQ28& q) {
+  JointVec<S> r;
+  for (Eigen::Index i = 0; i < static_cast<Eigen::Index>(kNumJoints); ++i) {
+    r(i) = q28_to_rad<S>(q(i));
+  }
+  return r;
+}
+
+}  // namespace ffdrive::traj
