@@ -13,27 +13,28 @@
 
 namespace ffdrive::math {
 
+// Plain enable_if rather than a concept: host files that include Simbody compile as C++17.
 template <typename S>
-concept StdFloat = std::is_floating_point_v<S>;
+using StdFloat = std::enable_if_t<std::is_floating_point_v<S>, S>;
 
-template <StdFloat S>
-inline S sin(S x) {
+template <typename S>
+inline StdFloat<S> sin(S x) {
   return std::sin(x);
 }
-template <StdFloat S>
-inline S cos(S x) {
+template <typename S>
+inline StdFloat<S> cos(S x) {
   return std::cos(x);
 }
-template <StdFloat S>
-inline S sqrt(S x) {
+template <typename S>
+inline StdFloat<S> sqrt(S x) {
   return std::sqrt(x);
 }
-template <StdFloat S>
-inline S atan2(S y, S x) {
+template <typename S>
+inline StdFloat<S> atan2(S y, S x) {
   return std::atan2(y, x);
 }
-template <StdFloat S>
-inline S abs(S x) {
+template <typename S>
+inline StdFloat<S> abs(S x) {
   return std::abs(x);
 }
 
