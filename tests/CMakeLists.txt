@@ -46,3 +46,11 @@ if(NOT FFDRIVE_SANITIZE)
                                           ${PROJECT_SOURCE_DIR})
   set_tests_properties(unit.clang_format PROPERTIES LABELS unit)
 endif()
+
+# Tiers with their own build rules (programs over vcan, fuzzers, benchmarks, QEMU replays) keep
+# them in their folder's CMakeLists.txt.
+foreach(tier hil fuzz bench target)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${tier}/CMakeLists.txt)
+    add_subdirectory(${tier})
+  endif()
+endforeach()
