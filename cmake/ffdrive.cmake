@@ -4,6 +4,8 @@
 function(ffdrive_strict_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Werror -Wshadow -Wdouble-promotion
                                            -Wconversion -Wno-sign-conversion)
+  # GCC 12 reports bogus -Wrestrict on std::string concatenation at -O3 (GCC bug 105651).
+  target_compile_options(${target} PRIVATE -Wno-restrict)
 endfunction()
 
 # Interrupt-safe code generation for the core: no exceptions, no RTTI.
