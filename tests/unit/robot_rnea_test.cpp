@@ -310,4 +310,16 @@ TEST(RobotRnea, CallsAllocateNothing) {
   EXPECT_NEAR(t5, t6, 1e-3f);
 }
 
+// The guard above only proves something if it fires on an allocation in this build.
+TEST(RobotRneaDeathTest, MallocGuardIsArmed) {
+  EXPECT_DEATH(
+      {
+        Eigen::internal::set_is_malloc_allowed(false);
+        Eigen::MatrixXd m(8, 8);
+        m.setZero();
+        std::printf("%g\n", m(0, 0));
+      },
+      "");
+}
+
 }  // namespace
