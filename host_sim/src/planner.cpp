@@ -2,6 +2,7 @@
 
 #include "ffdrive/sim/planner.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -46,10 +47,24 @@ struct Context {
   std::string segment_name(int move) const {
     return path[static_cast<std::size_t>(move)] + "->" + path[static_cast<std::size_t>(move) + 1];
   }
+  // Time of a tick: earlier moves' full durations plus this move's clamped local time.
+  double tick_time_s(std::int64_t tick, int move) const {
+    const PlanStats& st = r.stats;
+    if (move < 0 || static_cast<std::size_t>(move) >= st.move_first_tick.size()) {
+      return 0.0;
+    }
+    double t = 0.0;
+    for (int i = 0; i < move; ++i) {
+      t += st.move_duration_s[static_cast<std::size_t>(i)];
+    }
+    const std::size_t m = static_cast<std::size_t>(move);
+    const double local = static_cast<double>(tick - st.move_first_tick[m] + 1) * opt.period_s;
+    return t + std::min(local, st.move_duration_s[m]);
+  }
   // "gate_points.csv: tick 412 (t = 0.412 s) on segment 2/3 p7->p8: "
   std::string where(std::int64_t tick, int move) const {
     std::string s = points.source + ": tick " + std::to_string(tick) +
-                    " (t = " + fmt("%.3f", static_cast<double>(tick) * opt.period_s) + " s)";
+                    " (t = " + fmt("%.4f", tick_time_s(tick, move)) + " s)";
     if (move >= 0 && path.size() >= 2) {
       s += " on segment " + std::to_string(move + 1) + "/" + std::to_string(path.size() - 1) + " " +
            segment_name(move);
@@ -227,44 +242,12 @@ PlanResult plan_path(const TeachPoints& points, const std::vector<std::string>& 
   }
   st.duration_s = plan.duration_s();
 
-  // 3. Interpolate, solve, check every tick; derivatives through the controller's window.
-  traj::DiffWindow<double> window(opt.period_s);
-  std::vector<int> tick_move;  // segment of each tick, for messages about past ticks
-  st.peak_qd_tick.assign(kNumJoints, 0);
-  st.peak_qdd_tick.assign(kNumJoints, 0);
-  auto check_derivatives = [&](const traj::DiffOutput<double>& o) -> bool {
-    const std::int64_t k = o.index;
-    const int move = tick_move[o.index];
-    for (int j = 0; j < static_cast<int>(kNumJoints); ++j) {
-      const double qd = std::abs(o.qd_rad_s(j)), qdd = std::abs(o.qdd_rad_s2(j));
-      if (qd > st.peak_qd_rad_s(j)) {
-        st.peak_qd_rad_s(j) = qd;
-        st.peak_qd_tick[static_cast<std::size_t>(j)] = o.index;
-      }
-      if (qdd > st.peak_qdd_rad_s2(j)) {
-        st.peak_qdd_rad_s2(j) = qdd;
-        st.peak_qdd_tick[static_cast<std::size_t>(j)] = o.index;
-      }
-      if (qd > d.qd_max_rad_s(j)) {
-        cx.fail(PlanError::kJointVelocity, k, move, j, qd, d.qd_max_rad_s(j),
-                "joint " + joint_name(j) + " velocity " + fmt("%.3f", qd) +
-                    " rad/s exceeds qd_max " + fmt("%.3f", d.qd_max_rad_s(j)) + " rad/s");
-        return false;
-      }
-      if (qdd > d.qdd_max_rad_s2(j)) {
-        cx.fail(PlanError::kJointAcceleration, k, move, j, qdd, d.qdd_max_rad_s2(j),
-                "joint " + joint_name(j) + " acceleration " + fmt("%.1f", qdd) +
-                    " rad/s^2 exceeds qdd_max " + fmt("%.1f", d.qdd_max_rad_s2(j)) + " rad/s^2");
-        return false;
-      }
-    }
-    return true;
-  };
-
+  // 3. Interpolate and solve every tick (IK nearest the previous tick's solution).
   traj::PathCursor<double, kMaxMoves> cursor(plan);
   traj::PathSample<double> s{};
+  std::vector<int> tick_move;         // segment of each tick
+  std::vector<traj::QueuedPoint> qq;  // the same queue as Q3.28, as the controller gets it
   JointVec<double> q_prev = opt.q_seed_rad;
-  bool first = true;
   if (plan.size() == 0) {
     // A single point: the queue is that point alone.
     s.p_m = cart[0].p_m;
@@ -295,18 +278,6 @@ PlanResult plan_path(const TeachPoints& points, const std::vector<std::string>& 
                        "joint " + joint_name(j) + " at " + fmt("%.4f", q(j)) +
                            " rad is outside Table 1 (limit " + fmt("%.4f", lim_v) + " rad)");
       }
-      const double step = std::abs(q(j) - q_prev(j));
-      const double max_step = d.qd_max_rad_s(j) * opt.period_s;
-      if (!first) {
-        st.peak_step_rad(j) = std::max(st.peak_step_rad(j), step);
-        if (step > max_step) {
-          q_out.clear();
-          return cx.fail(PlanError::kJointStep, k, move, j, step, max_step,
-                         "joint " + joint_name(j) + " steps " + fmt("%.5f", step) +
-                             " rad in one tick, more than qd_max*T = " + fmt("%.5f", max_step) +
-                             " rad (IK branch flip or joint too fast)");
-        }
-      }
     }
     // The solution must put the tool on the straight segment (and on the slerp orientation).
     const robot::Pose<double> fk = robot::forward_kinematics(d, q);
@@ -325,34 +296,102 @@ PlanResult plan_path(const TeachPoints& points, const std::vector<std::string>& 
                      "tool point " + fmt("%.3g", dev) + " m off the straight segment (tolerance " +
                          fmt("%.3g", opt.path_tolerance_m) + " m)");
     }
-    traj::QueuedPoint qp;
+    traj::QueuedPoint p;
     std::size_t bad = 0;
-    if (traj::rad_to_q28(q, qp.q_q28, &bad) != traj::AngleStatus::kOk) {
+    if (traj::rad_to_q28(q, p.q_q28, &bad) != traj::AngleStatus::kOk) {
       q_out.clear();
       const int j = static_cast<int>(bad);
       return cx.fail(PlanError::kAngleRange, k, move, j, q(j), traj::kQ28MaxRad,
                      "joint " + joint_name(j) + " at " + fmt("%.4f", q(j)) +
                          " rad is outside the Q3.28 range");
     }
-    qp.last = s.last;
+    p.last = s.last;
+    qq.push_back(p);
     q_out.push_back(q);
     tick_move.push_back(move);
-    traj::DiffOutput<double> o;
-    if (window.step(&qp, o) == traj::WindowStatus::kOk && !check_derivatives(o)) {
-      q_out.clear();
-      return r;
-    }
     q_prev = q;
-    first = false;
     have = plan.size() == 0 ? false : cursor.next(s);
   }
-  // Drain the window: the last two points.
-  for (int i = 0; i < 2; ++i) {
+  const std::size_t n = q_out.size();
+
+  // 4. Derivatives exactly as the controller will see them: the Q3.28 queue through the
+  //    five-point window (its output at tick k is point k - 2; here indexed by point).
+  std::vector<JointVec<double>> qd(n, JointVec<double>::Zero()), qdd(n, JointVec<double>::Zero());
+  {
+    traj::DiffWindow<double> window(opt.period_s);
+    auto take = [&](traj::WindowStatus ws, const traj::DiffOutput<double>& o) {
+      if (ws == traj::WindowStatus::kOk) {
+        qd[o.index] = o.qd_rad_s;
+        qdd[o.index] = o.qdd_rad_s2;
+      }
+    };
     traj::DiffOutput<double> o;
-    if (window.step(nullptr, o) == traj::WindowStatus::kOk && !check_derivatives(o)) {
-      q_out.clear();
-      return r;
+    for (const traj::QueuedPoint& p : qq) {
+      take(window.step(&p, o), o);
     }
+    for (int i = 0; i < 2; ++i) {
+      take(window.step(nullptr, o), o);
+    }
+  }
+
+  // 5. Limits, in tick order; the first violation refuses the plan. A step above qd_max·T
+  //    that stands out from its neighbours (3x both) is an IK branch flip; one inside a smooth
+  //    run is the velocity limit, reported as such.
+  st.peak_qd_tick.assign(kNumJoints, 0);
+  st.peak_qdd_tick.assign(kNumJoints, 0);
+  auto step_of = [&](std::size_t k, int j) {
+    return k == 0 || k >= n ? 0.0 : std::abs(q_out[k](j) - q_out[k - 1](j));
+  };
+  bool violated = false;
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::int64_t tick = static_cast<std::int64_t>(k);
+    const int move = tick_move[k];
+    for (int j = 0; j < static_cast<int>(kNumJoints); ++j) {
+      const double v = std::abs(qd[k](j)), acc = std::abs(qdd[k](j)), step = step_of(k, j);
+      const std::size_t ju = static_cast<std::size_t>(j);
+      if (v > st.peak_qd_rad_s(j)) {
+        st.peak_qd_rad_s(j) = v;
+        st.peak_qd_tick[ju] = static_cast<std::uint32_t>(k);
+      }
+      if (acc > st.peak_qdd_rad_s2(j)) {
+        st.peak_qdd_rad_s2(j) = acc;
+        st.peak_qdd_tick[ju] = static_cast<std::uint32_t>(k);
+      }
+      st.peak_step_rad(j) = std::max(st.peak_step_rad(j), step);
+      if (violated) {
+        continue;
+      }
+      const double max_step = d.qd_max_rad_s(j) * opt.period_s;
+      if (step > max_step) {
+        const double neighbours = std::max(step_of(k - 1, j), step_of(k + 1, j));
+        if (step > 3.0 * neighbours) {
+          cx.fail(PlanError::kJointStep, tick, move, j, step, max_step,
+                  "joint " + joint_name(j) + " jumps " + fmt("%.5f", step) +
+                      " rad in one tick, more than qd_max*T = " + fmt("%.5f", max_step) +
+                      " rad (IK branch flip)");
+        } else {
+          const double vel = std::max(v, step / opt.period_s);
+          cx.fail(PlanError::kJointVelocity, tick, move, j, vel, d.qd_max_rad_s(j),
+                  "joint " + joint_name(j) + " velocity " + fmt("%.3f", vel) +
+                      " rad/s exceeds qd_max " + fmt("%.3f", d.qd_max_rad_s(j)) + " rad/s");
+        }
+      } else if (v > d.qd_max_rad_s(j)) {
+        cx.fail(PlanError::kJointVelocity, tick, move, j, v, d.qd_max_rad_s(j),
+                "joint " + joint_name(j) + " velocity " + fmt("%.3f", v) +
+                    " rad/s exceeds qd_max " + fmt("%.3f", d.qd_max_rad_s(j)) + " rad/s");
+      } else if (acc > d.qdd_max_rad_s2(j)) {
+        cx.fail(PlanError::kJointAcceleration, tick, move, j, acc, d.qdd_max_rad_s2(j),
+                "joint " + joint_name(j) + " acceleration " + fmt("%.1f", acc) +
+                    " rad/s^2 exceeds qdd_max " + fmt("%.1f", d.qdd_max_rad_s2(j)) + " rad/s^2");
+      } else {
+        continue;
+      }
+      violated = true;
+    }
+  }
+  if (violated) {
+    q_out.clear();  // r holds the first violation; the peaks cover the whole plan
+    return r;
   }
   st.ticks = q_out.size();
   return r;

@@ -95,6 +95,7 @@ class LinearMove {
                          const MoveLimits<S>& lim, LinearMove& out) {
     LinearMove m;
     m.p0_ = from.p_m;
+    m.p1_ = to.p_m;  // kept as given: p0 + (p1 - p0) need not round back to p1
     m.dp_ = to.p_m - from.p_m;
     m.q0_ = from.q_wxyz;
     m.q1_ = to.q_wxyz;
@@ -127,14 +128,14 @@ class LinearMove {
   S rotation_angle_rad() const { return S(2) * half_angle_rad_; }
   const SCurve<S>& profile() const { return profile_; }
   Vec3<S> start_m() const { return p0_; }
-  Vec3<S> end_m() const { return p0_ + dp_; }
+  Vec3<S> end_m() const { return p1_; }
 
   MoveSample<S> sample(S t_s) const {
     MoveSample<S> r;
     r.profile = profile_.sample(t_s);
     const bool at_end = !(t_s < profile_.duration_s());
     r.u = at_end ? S(1) : r.profile.s_m / plan_length_m_;
-    r.p_m = at_end ? Vec3<S>(p0_ + dp_) : Vec3<S>(p0_ + dp_ * r.u);
+    r.p_m = at_end ? p1_ : Vec3<S>(p0_ + dp_ * r.u);
     r.q_wxyz = slerp(r.u);
     return r;
   }
@@ -151,7 +152,7 @@ class LinearMove {
     return q0_ * w0 + q1_ * w1;
   }
 
-  Vec3<S> p0_ = Vec3<S>::Zero(), dp_ = Vec3<S>::Zero();
+  Vec3<S> p0_ = Vec3<S>::Zero(), p1_ = Vec3<S>::Zero(), dp_ = Vec3<S>::Zero();
   Quat<S> q0_ = Quat<S>(S(1), S(0), S(0), S(0)), q1_ = Quat<S>(S(1), S(0), S(0), S(0));
   S half_angle_rad_ = S(0), inv_sin_half_ = S(0);
   S length_m_ = S(0), plan_length_m_ = S(0);
