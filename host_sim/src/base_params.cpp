@@ -19,9 +19,9 @@ constexpr double kRankTolerance = 1e-8;
 // only keeps them).
 constexpr double kCombinationZero = 1e-10;
 
-} // namespace
+}  // namespace
 
-BaseParams compute_base_params(const robot::Description &desc, int num_samples,
+BaseParams compute_base_params(const robot::Description& desc, int num_samples,
                                std::uint64_t seed) {
   const robot::RneaModel<double> model = robot::make_rnea_model<double>(desc);
   robot::RneaData<double> data;
@@ -46,18 +46,15 @@ BaseParams compute_base_params(const robot::Description &desc, int num_samples,
       qr.matrixR().topRows(robot::kNumStdParams).triangularView<Eigen::Upper>();
   const double r_max = std::abs(r(0, 0));
   int rank = 0;
-  while (rank < robot::kNumStdParams &&
-         std::abs(r(rank, rank)) > kRankTolerance * r_max) {
+  while (rank < robot::kNumStdParams && std::abs(r(rank, rank)) > kRankTolerance * r_max) {
     ++rank;
   }
   BaseParams bp;
   bp.num_base = rank;
   bp.rank_tolerance = kRankTolerance;
-  bp.smallest_kept_pivot =
-      rank > 0 ? std::abs(r(rank - 1, rank - 1)) / r_max : 0.0;
-  bp.largest_dropped_pivot =
-      rank < robot::kNumStdParams ? std::abs(r(rank, rank)) / r_max : 0.0;
-  const auto &perm = qr.colsPermutation().indices();
+  bp.smallest_kept_pivot = rank > 0 ? std::abs(r(rank - 1, rank - 1)) / r_max : 0.0;
+  bp.largest_dropped_pivot = rank < robot::kNumStdParams ? std::abs(r(rank, rank)) / r_max : 0.0;
+  const auto& perm = qr.colsPermutation().indices();
   for (int k = 0; k < robot::kNumStdParams; ++k) {
     (k < rank ? bp.base_columns : bp.dependent_columns).push_back(perm(k));
   }
@@ -65,24 +62,23 @@ BaseParams compute_base_params(const robot::Description &desc, int num_samples,
   const Eigen::MatrixXd r11 = r.topLeftCorner(rank, rank);
   const Eigen::MatrixXd r12 = r.topRightCorner(rank, nd);
   bp.combination = r11.triangularView<Eigen::Upper>().solve(r12);
-  bp.combination = bp.combination.unaryExpr(
-      [](double v) { return std::abs(v) < kCombinationZero ? 0.0 : v; });
+  bp.combination =
+      bp.combination.unaryExpr([](double v) { return std::abs(v) < kCombinationZero ? 0.0 : v; });
   return bp;
 }
 
-Eigen::VectorXd to_base(const BaseParams &bp, const robot::StdParams &pi) {
+Eigen::VectorXd to_base(const BaseParams& bp, const robot::StdParams& pi) {
   Eigen::VectorXd beta(bp.num_base);
   for (int k = 0; k < bp.num_base; ++k) {
     beta(k) = pi(bp.base_columns[static_cast<std::size_t>(k)]);
   }
   for (std::size_t c = 0; c < bp.dependent_columns.size(); ++c) {
-    beta += bp.combination.col(static_cast<Eigen::Index>(c)) *
-            pi(bp.dependent_columns[c]);
+    beta += bp.combination.col(static_cast<Eigen::Index>(c)) * pi(bp.dependent_columns[c]);
   }
   return beta;
 }
 
-robot::StdParams from_base(const BaseParams &bp, const Eigen::VectorXd &beta) {
+robot::StdParams from_base(const BaseParams& bp, const Eigen::VectorXd& beta) {
   robot::StdParams pi = robot::StdParams::Zero();
   for (int k = 0; k < bp.num_base; ++k) {
     pi(bp.base_columns[static_cast<std::size_t>(k)]) = beta(k);
@@ -90,8 +86,7 @@ robot::StdParams from_base(const BaseParams &bp, const Eigen::VectorXd &beta) {
   return pi;
 }
 
-Eigen::MatrixXd base_regressor(const BaseParams &bp,
-                               const robot::Regressor<double> &y) {
+Eigen::MatrixXd base_regressor(const BaseParams& bp, const robot::Regressor<double>& y) {
   Eigen::MatrixXd yb(y.rows(), bp.num_base);
   for (int k = 0; k < bp.num_base; ++k) {
     yb.col(k) = y.col(bp.base_columns[static_cast<std::size_t>(k)]);
@@ -102,11 +97,10 @@ Eigen::MatrixXd base_regressor(const BaseParams &bp,
 std::string param_name(int index) {
   const int joint = index / robot::kParamsPerJoint + 1;
   const int k = index % robot::kParamsPerJoint;
-  return std::string(robot::kStdParamNames[static_cast<std::size_t>(k)]) +
-         std::to_string(joint);
+  return std::string(robot::kStdParamNames[static_cast<std::size_t>(k)]) + std::to_string(joint);
 }
 
-std::string describe(const BaseParams &bp) {
+std::string describe(const BaseParams& bp) {
   std::string out;
   char buf[64];
   for (int k = 0; k < bp.num_base; ++k) {
@@ -125,4 +119,4 @@ std::string describe(const BaseParams &bp) {
   return out;
 }
 
-} // namespace ffdrive::sim
+}  // namespace ffdrive::sim
