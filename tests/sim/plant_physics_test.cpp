@@ -221,9 +221,12 @@ TEST(PlantPhysics, PerturbationStaysWithinTheStatedTolerances) {
     c.seed = seed;
     const robot::Description t = perturbed_description(nom, c);
     for (std::size_t j = 0; j < kNumJoints; ++j) {
-      EXPECT_LE(std::abs(t.links[j].mass_kg / nom.links[j].mass_kg - 1.0), 0.08 + 1e-12);
-      EXPECT_LE((t.links[j].com_m - nom.links[j].com_m).cwiseAbs().maxCoeff(), 0.004 + 1e-12);
-      EXPECT_LE(std::abs(t.drives[j].coulomb_Nm / nom.drives[j].coulomb_Nm - 1.0), 0.2 + 1e-12);
+      EXPECT_LE(std::abs(t.links[j].mass_kg / nom.links[j].mass_kg - 1.0),
+                c.tolerances.mass_frac + 1e-12);
+      EXPECT_LE((t.links[j].com_m - nom.links[j].com_m).cwiseAbs().maxCoeff(),
+                c.tolerances.com_m + 1e-12);
+      EXPECT_LE(std::abs(t.drives[j].coulomb_Nm / nom.drives[j].coulomb_Nm - 1.0),
+                c.tolerances.friction_frac + 1e-12);
     }
     EXPECT_EQ(t.payload_kg, 3.0);
   }

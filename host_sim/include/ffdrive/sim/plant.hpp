@@ -6,7 +6,8 @@
 // model, every assumption and value, and the measured real-time factor.
 //
 // Usage (one control tick):
-//   Plant plant(PlantConfig{.seed = 7});
+//   PlantConfig config;  config.seed = 7;
+//   Plant plant(config);
 //   plant.reset(q0);                                    // static equilibrium, quiet start
 //   plant.set_motor_torque_command(tau_joint / N);      // motor side, held for the tick
 //   plant.advance_1ms();

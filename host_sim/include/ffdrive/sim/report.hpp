@@ -1,0 +1,40 @@
+#pragma once
+// report.md: the experiment's measured values beside the paper's (spec §5), the checks of
+// issue 6, plant vs controller parameters and what differs and why, all generated from the
+// numbers (host only).
+
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "ffdrive/robot/description.hpp"
+#include "ffdrive/sim/metrics.hpp"
+#include "ffdrive/sim/plant.hpp"
+
+namespace ffdrive::sim {
+
+struct ReportInput {
+  // Measured metrics per method; the names "pd", "gravity", "complete" are compared.
+  std::vector<std::pair<std::string, MethodMetrics>> methods;
+  const robot::Description* plant = nullptr;       // the plant's true parameters
+  const robot::Description* controller = nullptr;  // the controller's model parameters
+  PlantConfig plant_config;
+  MetricsConfig metrics_config;
+  std::string run_notes;  // markdown from the program: path, planner, gains, seed, sources
+};
+
+std::string report_markdown(const ReportInput& in);
+bool write_report(const std::string& path, const ReportInput& in);
+
+// The paper's numbers (spec §5) the report compares against.
+struct PaperNumbers {
+  double start_faster_ms = 5.0;                 // complete responds ≈ 5 ms sooner than gravity
+  double max_error_ratio = 0.40;                // complete's max error = 40 % of gravity's
+  double jitter_drop_g[3] = {0.75, 0.55, 1.5};  // gravity − complete, after stop
+  double base_max_change = -0.5192;             // complete vs gravity, relative
+  double base_mean_change = -0.2137;
+  double base_variance_change = -0.3701;
+  double joint_vibration_ratio = 0.20;  // "each joint vibration is less than 20 %"
+};
+
+}  // namespace ffdrive::sim
