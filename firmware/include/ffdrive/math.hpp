@@ -6,10 +6,14 @@
 //
 //   ffdrive::math::sin(x), cos(x), sqrt(x), atan2(y, x), abs(x)
 //
-// The generic versions below forward to <cmath> for float and double.
+// The generic versions below forward to <cmath> for float and double; the Q31.32 fixed-point
+// overloads (M3 variant) come with fixed/fixed_math.hpp, included here so that every template
+// sees them wherever it is instantiated.
 
 #include <cmath>
 #include <type_traits>
+
+#include "ffdrive/fixed/fixed_math.hpp"
 
 namespace ffdrive::math {
 
