@@ -336,16 +336,43 @@ PlanResult plan_path(const TeachPoints& points, const std::vector<std::string>& 
 
   // 5. Limits, in tick order; the first violation refuses the plan. A step above qd_max·T
   //    that stands out from its neighbours (3x both) is an IK branch flip; one inside a smooth
-  //    run is the velocity limit, reported as such.
+  //    run is the velocity limit, reported as such. A flip also inflates the five-point
+  //    derivatives of the two ticks before it, so it is looked for first and reported from
+  //    there on.
   st.peak_qd_tick.assign(kNumJoints, 0);
   st.peak_qdd_tick.assign(kNumJoints, 0);
   auto step_of = [&](std::size_t k, int j) {
     return k == 0 || k >= n ? 0.0 : std::abs(q_out[k](j) - q_out[k - 1](j));
   };
+  auto is_flip = [&](std::size_t k, int j) {
+    const double step = step_of(k, j);
+    return step > d.qd_max_rad_s(j) * opt.period_s &&
+           step > 3.0 * std::max(step_of(k - 1, j), step_of(k + 1, j));
+  };
+  std::size_t flip_tick = n;
+  int flip_joint = -1;
+  for (std::size_t k = 1; k < n && flip_joint < 0; ++k) {
+    for (int j = 0; j < static_cast<int>(kNumJoints) && flip_joint < 0; ++j) {
+      if (is_flip(k, j)) {
+        flip_tick = k;
+        flip_joint = j;
+      }
+    }
+  }
   bool violated = false;
   for (std::size_t k = 0; k < n; ++k) {
     const std::int64_t tick = static_cast<std::int64_t>(k);
     const int move = tick_move[k];
+    if (!violated && flip_joint >= 0 && k + 2 >= flip_tick) {
+      const int j = flip_joint;
+      const double step = step_of(flip_tick, j), max_step = d.qd_max_rad_s(j) * opt.period_s;
+      cx.fail(PlanError::kJointStep, static_cast<std::int64_t>(flip_tick), tick_move[flip_tick], j,
+              step, max_step,
+              "joint " + joint_name(j) + " jumps " + fmt("%.5f", step) +
+                  " rad in one tick, more than qd_max*T = " + fmt("%.5f", max_step) +
+                  " rad (IK branch flip)");
+      violated = true;
+    }
     for (int j = 0; j < static_cast<int>(kNumJoints); ++j) {
       const double v = std::abs(qd[k](j)), acc = std::abs(qdd[k](j)), step = step_of(k, j);
       const std::size_t ju = static_cast<std::size_t>(j);
@@ -361,20 +388,11 @@ PlanResult plan_path(const TeachPoints& points, const std::vector<std::string>& 
       if (violated) {
         continue;
       }
-      const double max_step = d.qd_max_rad_s(j) * opt.period_s;
-      if (step > max_step) {
-        const double neighbours = std::max(step_of(k - 1, j), step_of(k + 1, j));
-        if (step > 3.0 * neighbours) {
-          cx.fail(PlanError::kJointStep, tick, move, j, step, max_step,
-                  "joint " + joint_name(j) + " jumps " + fmt("%.5f", step) +
-                      " rad in one tick, more than qd_max*T = " + fmt("%.5f", max_step) +
-                      " rad (IK branch flip)");
-        } else {
-          const double vel = std::max(v, step / opt.period_s);
-          cx.fail(PlanError::kJointVelocity, tick, move, j, vel, d.qd_max_rad_s(j),
-                  "joint " + joint_name(j) + " velocity " + fmt("%.3f", vel) +
-                      " rad/s exceeds qd_max " + fmt("%.3f", d.qd_max_rad_s(j)) + " rad/s");
-        }
+      if (step > d.qd_max_rad_s(j) * opt.period_s) {
+        const double vel = std::max(v, step / opt.period_s);
+        cx.fail(PlanError::kJointVelocity, tick, move, j, vel, d.qd_max_rad_s(j),
+                "joint " + joint_name(j) + " velocity " + fmt("%.3f", vel) +
+                    " rad/s exceeds qd_max " + fmt("%.3f", d.qd_max_rad_s(j)) + " rad/s");
       } else if (v > d.qd_max_rad_s(j)) {
         cx.fail(PlanError::kJointVelocity, tick, move, j, v, d.qd_max_rad_s(j),
                 "joint " + joint_name(j) + " velocity " + fmt("%.3f", v) +
