@@ -102,11 +102,13 @@ class DiffWindow {
  public:
   static constexpr std::uint32_t kLookahead_ticks = 2;  // output point = newest point - 2
 
+  // 1/T² as (1/T)/T, never 1/(T·T): T² = 1e-6 is only 4295 LSB in Q31.32 (7e-6 relative
+  // error), 1/T keeps full precision in every scalar.
   explicit DiffWindow(S period_s)
       : inv_12T_(S(1) / (S(12) * period_s)),
-        inv_12T2_(S(1) / (S(12) * period_s * period_s)),
+        inv_12T2_(S(1) / (S(12) * period_s) / period_s),
         inv_2T_(S(1) / (S(2) * period_s)),
-        inv_T2_(S(1) / (period_s * period_s)) {}
+        inv_T2_(S(1) / period_s / period_s) {}
 
   // Forget any trajectory in progress; the held point is kept.
   void reset() {
