@@ -3,9 +3,11 @@
 // move, and the whole output pipeline (log, metrics, metrics.json, report.md, CSV bytes) runs.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <fstream>
+#include <iostream>
 #include <sstream>
 
 #include "ffdrive/control/setup.hpp"
@@ -143,7 +145,13 @@ TEST(PlantClosedLoop, SmoothMoveIsTrackedAndThePipelineWritesEverything) {
   const std::string dir = testing::TempDir();
   for (auto [name, law] : {std::pair{"pd", Law::kPd}, std::pair{"gravity", Law::kGravity},
                            std::pair{"complete", Law::kComplete}}) {
+    const auto t0 = std::chrono::steady_clock::now();
     const Log log = run(law, 0.6, 5);
+    const double wall_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    // Real-time factor in closed loop, reported for docs/plant.md (not asserted: shared CPU).
+    std::cout << name << ": plant time " << log.back().time_s << " s, real-time factor "
+              << log.back().time_s / wall_s << "\n";
     const MethodMetrics m = compute_metrics(log, mc);
     methods.emplace_back(name, m);
     ASSERT_TRUE(write_csv(dir + "plant_cl_" + name + ".csv", log));
