@@ -62,6 +62,9 @@ struct ControllerConfig {
   JointVec<S> max_following_error_rad = JointVec<S>::Constant(S(0.2));
   // Start is refused when the first queued point is farther than this from the held point.
   S start_tolerance_rad = S(1e-3);
+  // Evaluate the feedforward at the middle of the tick the torque is held for (see
+  // Controller::compute_feedforward); false gives the paper's plain q*(t_k).
+  bool feedforward_half_tick_lead = true;
   // A method switch blends the feedforward over this many ticks (no torque step).
   std::uint32_t method_blend_ticks = 200;
   // A stop ramps the path speed from 1 to 0 over this many ticks (controlled deceleration).

@@ -316,7 +316,24 @@ class Controller {
       return;
     }
     // One sweep gives every term on the reference (never on the measured state, spec §1).
-    const auto& terms = feedforward_.terms(status_.q_ref_rad, qd_ref_, qdd_ref_);
+    // The current loops hold this torque for the whole tick [t_k, t_k + T), so the reference
+    // is taken at the middle of the tick, t_k + T/2 (Taylor step; the jerk from the backward
+    // difference of q̈*). Evaluated at t_k, the applied acceleration lags the path by T/2,
+    // i.e. jerk·T/2 of acceleration error all through the S-curve's jerk phases.
+    JointVec<S> q_mid = status_.q_ref_rad;
+    JointVec<S> qd_mid = qd_ref_;
+    JointVec<S> qdd_mid = qdd_ref_;
+    if (config_.feedforward_half_tick_lead) {
+      const S half_T = S(0.5 * kTick_s);
+      for (Eigen::Index j = 0; j < kN; ++j) {
+        const S dqdd = qdd_ref_(j) - prev_qdd_ref_(j);  // = jerk·T
+        q_mid(j) = q_mid(j) + qd_ref_(j) * half_T + qdd_ref_(j) * (half_T * half_T * S(0.5));
+        qd_mid(j) = qd_mid(j) + qdd_ref_(j) * half_T;
+        qdd_mid(j) = qdd_mid(j) + dqdd * S(0.5);
+      }
+    }
+    prev_qdd_ref_ = qdd_ref_;
+    const auto& terms = feedforward_.terms(q_mid, qd_mid, qdd_mid);
     S w_new = S(1);
     if (blend_left_ > 0u) {
       w_new = S(1) - S(static_cast<float>(blend_left_)) /
@@ -349,10 +366,16 @@ class Controller {
     auto& tq = status_.torque;
     for (Eigen::Index j = 0; j < kN; ++j) {
       // Position error from the exact integer difference (spec §2), then scaled.
-      const S e = traj::q28_to_rad<S>(ref_q28_(j) - q_q28_(j));
+      const std::int64_t e_q28 = ref_q28_(j) - q_q28_(j);
+      const S e = traj::q28_to_rad<S>(e_q28);
       status_.error_rad(j) = e;
-      tq.pd(j) = config_.gains.kp_Nm_per_rad(j) * e +
-                 config_.gains.kd_Nms_per_rad(j) * (qd_ref_(j) - qd_meas_(j));
+      // ė = q̇* − q̇ as the backward difference of the error (eq. 1's D term): reference and
+      // measurement differenced over the same interval. Mixing the five-point q̇* (exact at
+      // t_k) with the encoder's backward difference (the mean over the last tick, i.e. at
+      // t_k − T/2) would inject Kd·q̈·T/2 of false torque whenever the arm accelerates.
+      const S e_dot = traj::q28_to_rad<S>(e_q28 - prev_error_q28_(j)) * S(1.0 / kTick_s);
+      prev_error_q28_(j) = e_q28;
+      tq.pd(j) = config_.gains.kp_Nm_per_rad(j) * e + config_.gains.kd_Nms_per_rad(j) * e_dot;
       if (torque_enabled(status_.state) &&
           (e > config_.max_following_error_rad(j) || -e > config_.max_following_error_rad(j))) {
         raise(Fault::kFollowingError);
@@ -401,9 +424,12 @@ class Controller {
       Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1>::Zero();
   Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1> hold_q28_ =
       Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1>::Zero();
+  Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1> prev_error_q28_ =
+      Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1>::Zero();
   JointVec<S> qd_meas_ = JointVec<S>::Zero();
   JointVec<S> qd_ref_ = JointVec<S>::Zero();
   JointVec<S> qdd_ref_ = JointVec<S>::Zero();
+  JointVec<S> prev_qdd_ref_ = JointVec<S>::Zero();
   bool encoders_ok_ = false;
   bool first_read_done_ = false;
   Method method_from_ = Method::kGravity;
