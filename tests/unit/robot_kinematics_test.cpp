@@ -48,8 +48,8 @@ TEST(RobotKinematics, LinkFramesMatchSimbodyWithin1e12m) {
 }
 
 TEST(RobotKinematics, ZeroPoseGeometry) {
-  // q = 0: upper arm up (0.25 m), elbow at q3 = 90 deg would be straight, so at q3 = 0 the
-  // forearm points back (-x); here check the straight arm q3 = 90 deg: wrist centre 0.5 m up.
+  // Joint zero of description.hpp: q2 = 0 is the upper arm vertical and q3 = 90 deg the
+  // straight elbow, so the wrist centre is 0.5 m straight above the shoulder.
   const Description& d = nominal();
   JointVec<double> q = JointVec<double>::Zero();
   q(2) = 90.0 * detail::kDeg;

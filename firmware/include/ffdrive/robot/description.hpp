@@ -113,7 +113,8 @@ inline Description make_nominal() {
           DhRow{0.0, -90.0 * kDeg, 0.25, 0.0},          // J4: d4 = 0.25 m forearm to wrist centre
           DhRow{0.0, 90.0 * kDeg, 0.0, 0.0},            // J5
           DhRow{0.0, -90.0 * kDeg, 0.065, 0.0}};        // J6: d6 wrist centre -> flange
-  // mass, COM (link frame), inertia about the COM.
+  // mass, COM (link frame), inertia about the COM: a ~12 kg small 3C arm of 500 mm reach
+  // (turret, upper arm, elbow housing, forearm tube, wrist, flange; docs/robot-model.md §2).
   d.links = {
       LinkInertial{4.0, Vec3<double>(0.0, 0.01, -0.06),
                    inertia(0.020, 0.018, 0.012, 0.0, 0.0, 0.0008)},
@@ -128,7 +129,9 @@ inline Description make_nominal() {
       LinkInertial{0.2, Vec3<double>(0.0, 0.0, 0.05),
                    inertia(0.00012, 0.00012, 0.00015, 0.0, 0.0, 0.0)},
   };
-  // N, J_m, rated, peak, encoder, Fc, Fv, Fs, v_s, eps, K, D.
+  // N, J_m, rated, peak, encoder, Fc, Fv, Fs, v_s, eps, K, D. 200/200/100/50/50/50 W servo
+  // motors (catalogue rotor inertia and torques), harmonic drives (80-100 arm, 50 on J6),
+  // Coulomb 5 % of rated joint torque, breakaway excess ~30 % of it (docs/robot-model.md §3).
   constexpr std::uint32_t k20bit = 1u << 20;
   constexpr std::uint32_t k17bit = 1u << 17;
   d.drives = {drive(80.0, 2.6e-5, 0.64, 1.91, k20bit, 2.6, 0.8, 0.8, 0.1, 0.02, 6000.0, 5.0),
@@ -141,17 +144,18 @@ inline Description make_nominal() {
   d.q_min_rad << -170.0 * kDeg, -115.0 * kDeg, 40.0 * kDeg, -185.0 * kDeg, -125.0 * kDeg,
       -360.0 * kDeg;
   d.q_max_rad << 170.0 * kDeg, 115.0 * kDeg, 220.0 * kDeg, 185.0 * kDeg, 125.0 * kDeg, 360.0 * kDeg;
-  // 6000 rpm motors through the gear ratios.
+  // 6000 rpm motors through the gear ratios; the gate path needs at most 396 deg/s (J1).
   d.qd_max_rad_s << 450.0 * kDeg, 450.0 * kDeg, 360.0 * kDeg, 450.0 * kDeg, 450.0 * kDeg,
       720.0 * kDeg;
+  // Planning limits with >= 45 % margin over the gate path's worst case (docs §4).
   d.qdd_max_rad_s2 << 20000.0 * kDeg, 20000.0 * kDeg, 20000.0 * kDeg, 30000.0 * kDeg,
       30000.0 * kDeg, 40000.0 * kDeg;
   d.gravity_m_s2 = Vec3<double>(0.0, 0.0, -9.81);
-  d.tool_m = 0.035;
-  d.shoulder_height_m = 0.20;
-  d.payload_kg = 3.0;
-  d.payload_com_m = Vec3<double>(0.0, 0.0, 0.065 + 0.02);
-  d.payload_inertia_com_kgm2 = inertia(0.0032, 0.0032, 0.0032, 0.0, 0.0, 0.0);
+  d.tool_m = 0.035;            // short gripper: 100 mm wrist centre -> TCP with d6
+  d.shoulder_height_m = 0.20;  // frame 0 (shoulder) above the mounting flange
+  d.payload_kg = 3.0;          // paper section 4.2
+  d.payload_com_m = Vec3<double>(0.0, 0.0, 0.065 + 0.02);  // 20 mm past the flange
+  d.payload_inertia_com_kgm2 = inertia(0.0032, 0.0032, 0.0032, 0.0, 0.0, 0.0);  // 80 mm cube
   return d;
 }
 
