@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "ffdrive/fixed/fixed.hpp"
 #include "ffdrive/traj/diff_window.hpp"
 
 namespace {
@@ -357,6 +358,54 @@ TEST(TrajDiff, IntegerDifferencesRemoveFloatRoundingNoise) {
   EXPECT_EQ(worst_window, 0.0f);
   EXPECT_GT(worst_float, 0.01f) << "float differences of angles near 3 rad are noisy";
   RecordProperty("float_angle_qdd_noise_rad_s2", std::to_string(worst_float));
+}
+
+}  // namespace
+
+namespace {
+
+TEST(TrajDiff, FixedPointWindowMatchesDouble) {
+  // The M3 variant's Q31.32 scalar: same integer sums, scaled in fixed point.
+  using ffdrive::fixed::Fixed;
+  DiffWindow<Fixed> wf(Fixed(1e-3));
+  DiffWindow<double> wd(1e-3);
+  double worst_qd = 0.0, worst_qdd = 0.0;
+  for (int i = 0; i < 300; ++i) {
+    JointVec<double> r;
+    for (Eigen::Index j = 0; j < 6; ++j) {
+      r(j) = 2.5 * std::sin(3.0 * i * 1e-3 + static_cast<double>(j)) - 0.5 * static_cast<double>(j);
+    }
+    QueuedPoint p;
+    ASSERT_EQ(rad_to_q28(r, p.q_q28), ffdrive::traj::AngleStatus::kOk);
+    p.last = i == 299;
+    DiffOutput<Fixed> of;
+    DiffOutput<double> od;
+    const WindowStatus sf = wf.step(&p, of);
+    ASSERT_EQ(sf, wd.step(&p, od));
+    if (sf == WindowStatus::kOk) {
+      ASSERT_EQ(of.rule, od.rule);
+      for (Eigen::Index j = 0; j < 6; ++j) {
+        worst_qd = std::max(worst_qd, std::abs(of.qd_rad_s(j).to_double() - od.qd_rad_s(j)));
+        worst_qdd = std::max(worst_qdd, std::abs(of.qdd_rad_s2(j).to_double() - od.qdd_rad_s2(j)));
+      }
+    }
+  }
+  // T = 1e-3 s itself is 7e-8 relative off in Q31.32 (4294967 LSB), i.e. ~5e-7 rad/s at the
+  // 7.5 rad/s of this signal; the sums are exact, so that is the whole difference.
+  EXPECT_LT(worst_qd, 1e-6);
+  EXPECT_LT(worst_qdd, 1e-4);
+  RecordProperty("fixed_vs_double_qdd_rad_s2", std::to_string(worst_qdd));
+}
+
+TEST(TrajDiff, FixedPointAngleConversion) {
+  using ffdrive::fixed::Fixed;
+  ffdrive::traj::angle_q28 q = 0;
+  ASSERT_EQ(rad_to_q28(Fixed(1.0), q), ffdrive::traj::AngleStatus::kOk);
+  EXPECT_EQ(q, 268435456);
+  ASSERT_EQ(rad_to_q28(Fixed(-6.283185307179586), q), ffdrive::traj::AngleStatus::kOk);
+  EXPECT_NEAR(ffdrive::traj::q28_to_rad<double>(q), -6.283185307179586, kLsb);
+  EXPECT_EQ(rad_to_q28(Fixed(8.5), q), ffdrive::traj::AngleStatus::kOutOfRange);
+  EXPECT_EQ(ffdrive::traj::q28_to_rad<Fixed>(q).to_double(), ffdrive::traj::q28_to_rad<double>(q));
 }
 
 }  // namespace
