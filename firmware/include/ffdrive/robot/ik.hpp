@@ -19,8 +19,11 @@
 //
 // Errors are codes, never NaN: kUnreachable (the wrist centre is outside the annulus the upper
 // arm and forearm can reach), kSingular (the wrist centre on the J1 axis, the elbow exactly
-// straight or folded, or J5 = 0: a one-parameter family of solutions), kOutOfLimits (solutions
-// exist but none inside Table 1). On any error `n` is 0 and q_out is left unchanged.
+// straight or folded, or J5 = 0 in any of the four arm branches: a one-parameter family of
+// solutions; conservative on purpose, so a trajectory never silently jumps to another branch
+// at a singularity), kOutOfLimits (solutions exist but none inside Table 1). On any error `n`
+// is 0 and q_out is left unchanged. Thresholds: kShoulderSingular_m, kElbowSingular,
+// kWristSingular below.
 //
 // Geometry (Craig DH, see description.hpp): the wrist centre is
 //   w = p_tool - (d6 + tool) z6.
