@@ -1,15 +1,11 @@
 #!/usr/bin/env bash
-# The main job: runs the paper's experiment on the simulator and writes build/report/.
+# The main job: the paper's experiment on the simulator (three methods on the gate path),
+# writing build/report/: report.md, metrics.json, one CSV per method and the PNG plots.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=build/report
 mkdir -p "$out"
-exe=build/host/host_sim/ffdrive-sim
-if [ -x "$exe" ]; then
-  "$exe" --method all --out "$out"
-  echo "demo: report in $out/"
-else
-  # Until the simulator exists: the firmware image booting under QEMU is the end-to-end run.
-  cmake --preset m4f >/dev/null && cmake --build --preset m4f
-  scripts/run-qemu.sh mps2-an386 build/m4f/firmware/target/ffdrive_boot.elf | tee "$out/boot.log"
-fi
+build/host/host_sim/ffdrive-sim --method all --out "$out" "$@"
+# Debian's python3 carries numpy and matplotlib (a python3 earlier on PATH may not).
+/usr/bin/python3 scripts/plot_report.py "$out"
+echo "demo: report in $out/report.md, plots in $out/*.png"
