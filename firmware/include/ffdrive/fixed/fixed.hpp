@@ -96,7 +96,7 @@ class Fixed {
 
   // ---- arithmetic ----
   friend Fixed operator+(Fixed a, Fixed b) { return from_raw(add_raw(a.raw_, b.raw_)); }
-  friend Fixed operator-(Fixed a, Fixed b) { return from_raw(add_raw(a.raw_, negate_raw(b.raw_))); }
+  friend Fixed operator-(Fixed a, Fixed b) { return from_raw(sub_raw(a.raw_, b.raw_)); }
   friend Fixed operator-(Fixed a) { return from_raw(negate_raw(a.raw_)); }
   friend Fixed operator+(Fixed a) { return a; }
   friend Fixed operator*(Fixed a, Fixed b) { return from_raw(mul_raw(a.raw_, b.raw_)); }
@@ -135,6 +135,17 @@ class Fixed {
     if ((a < 0) == (b < 0) && (r < 0) != (a < 0))
       return saturate(a < 0, saturation_counters().add_sub);
     if (r == std::numeric_limits<std::int64_t>::min())  // keep the range symmetric
+      return saturate(true, saturation_counters().add_sub);
+    return r;
+  }
+
+  static std::int64_t sub_raw(std::int64_t a, std::int64_t b) {
+    // Overflow iff the signs differ and the result's sign differs from a's.
+    const std::uint64_t s = static_cast<std::uint64_t>(a) - static_cast<std::uint64_t>(b);
+    const auto r = static_cast<std::int64_t>(s);
+    if ((a < 0) != (b < 0) && (r < 0) != (a < 0))
+      return saturate(a < 0, saturation_counters().add_sub);
+    if (r == std::numeric_limits<std::int64_t>::min())
       return saturate(true, saturation_counters().add_sub);
     return r;
   }
