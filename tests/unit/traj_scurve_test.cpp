@@ -7,6 +7,7 @@
 #include <cmath>
 #include <vector>
 
+#include "ffdrive/fixed/fixed.hpp"
 #include "ffdrive/traj/scurve.hpp"
 
 namespace {
@@ -200,6 +201,29 @@ TEST(TrajSCurve, FloatInstantiationMatchesDouble) {
             SCurveStatus::kOk);
   ASSERT_EQ(SCurve<double>::plan(1e-6, kPaper, cd), SCurveStatus::kOk);
   EXPECT_NEAR(cf.duration_s(), cd.duration_s(), 1e-6);
+}
+
+}  // namespace
+
+namespace {
+
+TEST(TrajSCurve, FixedPointInstantiationMatchesDouble) {
+  // Q31.32 (the M3 variant's scalar): every case of the profile, within a few µm / µs.
+  using ffdrive::fixed::Fixed;
+  const SCurveLimits<Fixed> lf{Fixed(1.5), Fixed(50.0), Fixed(2500.0)};
+  for (double d : {1e-5, 5e-3, 0.05, 0.3, 2.0}) {
+    SCurve<Fixed> cf;
+    SCurve<double> cd;
+    ASSERT_EQ(SCurve<Fixed>::plan(Fixed(d), lf, cf), SCurveStatus::kOk);
+    ASSERT_EQ(SCurve<double>::plan(d, kPaper, cd), SCurveStatus::kOk);
+    EXPECT_EQ(cf.profile_case(), cd.profile_case()) << d;
+    EXPECT_NEAR(cf.duration_s().to_double(), cd.duration_s(), 1e-6) << d;
+    for (int k = 0; k <= 50; ++k) {
+      const double t = cd.duration_s() * k / 50.0;
+      EXPECT_NEAR(cf.sample(Fixed(t)).s_m.to_double(), cd.sample(t).s_m, 2e-6) << d << " " << t;
+    }
+    EXPECT_EQ(cf.sample(cf.duration_s()).s_m, Fixed(d)) << "exactly on target";
+  }
 }
 
 }  // namespace

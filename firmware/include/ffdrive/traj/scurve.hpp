@@ -115,8 +115,10 @@ class SCurve {
       }
       c.case_ = SCurveCase::kNoCruise;
     } else {
-      // D = 2·j·t_j³.
-      tj = detail::cbrt_positive(distance_m / (S(2) * j));
+      // D = 2·j·t_j³, solved in units of a/j (the ratio is ≤ 1 here) so that a fixed-point S
+      // never forms the tiny D/(2j) (2e-9 s³ for a 10 µm move).
+      const S tau = a / j;
+      tj = tau * detail::cbrt_positive(distance_m * j * j / (S(2) * a * a * a));
       ta = S(0);
       c.case_ = SCurveCase::kJerkOnly;
     }
