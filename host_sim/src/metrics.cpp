@@ -155,6 +155,22 @@ MethodMetrics compute_metrics(const Log& log, const MetricsConfig& config) {
   for (std::size_t j = 0; j < kNumJoints; ++j) {
     m.rms_error_rad[j] = std::sqrt(sum_sq[j] / count);
   }
+  auto rms = [&](auto member, std::array<double, kNumJoints>& out) {
+    for (std::size_t j = 0; j < kNumJoints; ++j) {
+      double acc = 0.0;
+      for (std::size_t i = start; i <= stop; ++i) {
+        const double v = (log[i].*member)(ix(j));
+        acc += v * v;
+      }
+      out[j] = std::sqrt(acc / count);
+    }
+  };
+  rms(&LogRow::tau_pd_Nm, m.torque_rms_Nm.pd);
+  rms(&LogRow::tau_gravity_Nm, m.torque_rms_Nm.gravity);
+  rms(&LogRow::tau_inertial_Nm, m.torque_rms_Nm.inertial);
+  rms(&LogRow::tau_coriolis_Nm, m.torque_rms_Nm.coriolis);
+  rms(&LogRow::tau_friction_Nm, m.torque_rms_Nm.friction);
+  rms(&LogRow::tau_command_Nm, m.torque_rms_Nm.command);
 
   // Response lag: the reference crosses lag_fraction of its displacement at start + window;
   // the measured angle crosses the same level later; the lag is the difference of the times.
@@ -300,6 +316,19 @@ void method_json(std::string& s, const MethodMetrics& m) {
   s += ",\n      \"saturated_ticks_per_joint\": ";
   arr(s, m.saturated_ticks_per_joint);
   s += ",\n      \"faults\": " + std::to_string(m.faults);
+  s += ",\n      \"torque_rms_Nm\": {\"pd\": ";
+  arr(s, m.torque_rms_Nm.pd);
+  s += ", \"gravity\": ";
+  arr(s, m.torque_rms_Nm.gravity);
+  s += ", \"inertial\": ";
+  arr(s, m.torque_rms_Nm.inertial);
+  s += ", \"coriolis\": ";
+  arr(s, m.torque_rms_Nm.coriolis);
+  s += ", \"friction\": ";
+  arr(s, m.torque_rms_Nm.friction);
+  s += ", \"command\": ";
+  arr(s, m.torque_rms_Nm.command);
+  s += "}";
   s += ",\n      \"start_s\": ";
   num(s, m.start_s);
   s += ",\n      \"stop_s\": ";

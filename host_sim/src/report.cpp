@@ -81,6 +81,13 @@ void section_measures(std::string& r, const ReportInput& in) {
       sat[j] = static_cast<double>(m.saturated_ticks_per_joint[j]);
     }
     r += joint_row("saturated ticks", sat, 1.0, "%.0f");
+    const TorqueRms& t = m.torque_rms_Nm;
+    r += joint_row("RMS τ command (N·m)", t.command, 1.0, "%.3g");
+    r += joint_row("RMS τ PD (N·m)", t.pd, 1.0, "%.3g");
+    r += joint_row("RMS τ gravity (N·m)", t.gravity, 1.0, "%.3g");
+    r += joint_row("RMS τ inertial (N·m)", t.inertial, 1.0, "%.3g");
+    r += joint_row("RMS τ Coriolis (N·m)", t.coriolis, 1.0, "%.3g");
+    r += joint_row("RMS τ friction (N·m)", t.friction, 1.0, "%.3g");
     r += "\n";
     r += fmt("- motion from %.3f s to %.3f s; after-stop window covered: %.3f s\n", m.start_s,
              m.stop_s, m.after_stop_covered_s);
@@ -248,12 +255,49 @@ void section_why(std::string& r, const ReportInput& in, const std::vector<Check>
            "and stop conditions differ (its filter is not stated; ours is in the definitions).\n";
     }
   }
+  const MethodMetrics* pd = find(in, "pd");
+  if (gr && pd) {
+    // How much of the command gravity is, and what PD alone made of it.
+    std::string share;
+    double worst_ratio = 0.0;
+    for (std::size_t j = 1; j < 3; ++j) {
+      const double sh = gr->torque_rms_Nm.gravity[j] / gr->torque_rms_Nm.command[j];
+      const double ratio = pd->max_abs_error_rad[j] / gr->max_abs_error_rad[j];
+      worst_ratio = std::max(worst_ratio, std::isfinite(ratio) ? ratio : 0.0);
+      share +=
+          fmt("%sJ%zu: G is %s of the RMS command, pd/gravity max error %s", j > 1 ? "; " : "",
+              j + 1, num(100.0 * sh, "%.0f %%").c_str(), num(100.0 * ratio, "%.0f %%").c_str());
+    }
+    if (worst_ratio > 1.25) {
+      r += "- `pd` tracks worse than `gravity` on the gravity-loaded joints (" + share +
+           "): without G(q*) the PD loop must build the holding torque out of tracking error. "
+           "The paper found the two about equal at high speed, where inertia dominates; here "
+           "gravity is still a large part of the torque. *(possible)* A lighter arm relative to "
+           "its acceleration, or stiffer gains, on the paper's robot.\n";
+    } else {
+      r += "- `pd` and `gravity` track alike on joints 2–3 (" + share + ").\n";
+    }
+  }
+  if (co) {
+    std::string fr;
+    bool any = false;
+    for (std::size_t j = 0; j < kNumJoints; ++j) {
+      const double sh = co->torque_rms_Nm.friction[j] / co->torque_rms_Nm.command[j];
+      any = any || (std::isfinite(sh) && sh > 0.0);
+      fr += fmt("%sJ%zu %s", j ? ", " : "", j + 1, num(100.0 * sh, "%.0f %%").c_str());
+    }
+    if (any) {
+      r += "- Friction feedforward under `complete`, RMS share of the command: " + fr +
+           " (the paper: friction can be 30–40 % of the drive torque).\n";
+    }
+  }
   r += "- The plant is not the controller's model: its parameters are drawn within the "
        "tolerances below (seeded), it has elastic gears, motor-side friction, a current-loop lag "
        "and a compliant base that the rigid feedforward model does not contain. Feedforward "
        "errors from these remain for the PD loop.\n";
-  r += "- The encoder is on the motor side: the measured angle includes the gear deflection's "
-       "opposite (link sag is not seen), as on the paper's robot.\n\n";
+  r += "- The encoder is on the motor side: it does not see the gear deflection (link sag "
+       "and link vibration reach it only through the rotor), as on the paper's robot; the "
+       "tracking error is the motor-side one the paper plotted.\n\n";
 }
 
 void section_params(std::string& r, const ReportInput& in) {

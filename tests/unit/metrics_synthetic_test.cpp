@@ -85,6 +85,22 @@ TEST(MetricsSynthetic, ConstantErrorGivesKnownMaxAndRms) {
   EXPECT_NEAR(m.max_abs_error_rad[2], 0.0, 1e-15);
 }
 
+TEST(MetricsSynthetic, TorqueTermsRmsOverTheMotion) {
+  Log log = synthetic_log(0.0);
+  for (std::size_t i = 0; i < log.size(); ++i) {
+    log[i].tau_gravity_Nm(1) = 2.0;                                // constant
+    log[i].tau_friction_Nm(3) = (i % 2 == 0) ? 1.5 : -1.5;         // square wave
+    log[i].tau_command_Nm(1) = (i < 101 || i > 600) ? 50.0 : 3.0;  // large outside the motion
+  }
+  const MethodMetrics m = compute_metrics(log);
+  EXPECT_NEAR(m.torque_rms_Nm.gravity[1], 2.0, 1e-12);
+  EXPECT_NEAR(m.torque_rms_Nm.friction[3], 1.5, 1e-12);
+  EXPECT_NEAR(m.torque_rms_Nm.command[1], 3.0, 1e-12);  // rows 101..600 only
+  EXPECT_NEAR(m.torque_rms_Nm.pd[0], 0.0, 1e-15);
+  EXPECT_NE(metrics_json({{"gravity", m}}).find("\"torque_rms_Nm\": {\"pd\": ["),
+            std::string::npos);
+}
+
 TEST(MetricsSynthetic, ToolJitterIsThePeakOfTheGravityRemovedAccelerationAfterStop) {
   Log log = synthetic_log(0.0);
   const double amp_x = 0.5 * kStandardGravity_m_s2;  // 0.5 g at 5 Hz, inside the 50 Hz band

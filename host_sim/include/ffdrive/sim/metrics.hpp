@@ -34,6 +34,11 @@ struct BaseVibration {
   double variance = 0.0;  // variance of a_hp, (m/s²)²
 };
 
+// RMS of each torque term of the command over the motion, joint side, N·m.
+struct TorqueRms {
+  std::array<double, kNumJoints> pd{}, gravity{}, inertial{}, coriolis{}, friction{}, command{};
+};
+
 struct MethodMetrics {
   std::array<double, kNumJoints> max_abs_error_rad{};  // max |q* − q_meas| from start to stop
   std::array<double, kNumJoints> rms_error_rad{};      // RMS of the same
@@ -48,6 +53,7 @@ struct MethodMetrics {
   double stop_s = 0.0;                // last tick whose reference differs from its predecessor
   double after_stop_covered_s = 0.0;  // how much of the after-stop window the log holds
   double mean_response_lag_ms = 0.0;  // mean over the joints that have one
+  TorqueRms torque_rms_Nm;            // what each term contributed, start to stop
 };
 
 MethodMetrics compute_metrics(const Log& log, const MetricsConfig& config = {});
