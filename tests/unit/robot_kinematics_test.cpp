@@ -88,6 +88,7 @@ TEST(RobotKinematics, JacobianMatchesFiniteDifferences) {
       max_err = std::max(max_err, (j.block<3, 1>(3, c) - om).cwiseAbs().maxCoeff());
     }
   }
+  std::printf("Jacobian vs central differences: max error %.3g\n", max_err);
   // Central differences with h = 1e-6 on O(1) functions: truncation ~1e-13, rounding ~1e-10.
   EXPECT_LE(max_err, 1e-8);
 }

@@ -77,6 +77,7 @@ TEST(RobotRnea, MassMatrixMatchesSimbody) {
     max_err = std::max(
         max_err, (mass_matrix(model, data, s.q) - sim.mass_matrix(s.q)).cwiseAbs().maxCoeff());
   }
+  std::printf("M(q) vs Simbody calcM: max entry error %.3g kg m^2\n", max_err);
   EXPECT_LE(max_err, 1e-12);
 }
 
