@@ -7,13 +7,16 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "ffdrive/robot/description.hpp"
 #include "ffdrive/robot/kinematics.hpp"
 #include "ffdrive/sim/planner.hpp"
 #include "ffdrive/sim/teach_points.hpp"
+#include "ffdrive/traj/diff_window.hpp"
 
 namespace {
 
@@ -359,6 +362,95 @@ TEST(TrajGatePlan, BadOptionsAreRefused) {
   o.v_max_m_s = std::nan("");
   EXPECT_EQ(ffdrive::sim::plan_path(gate_points(), ffdrive::sim::default_gate_path(), o, q).error,
             PlanError::kBadLimits);
+}
+
+}  // namespace
+
+namespace {
+
+TEST(TrajGatePlan, GateQueueStreamsThroughTheRingFromAnotherThread) {
+  // The producer (another thread, as the planner or CAN receiver would be) pushes the gate's
+  // joint queue into a small ring; the consumer runs the window as the tick does. The points
+  // and derivatives that come out must be exactly those of a single-threaded run: nothing
+  // lost, duplicated or reordered, starvation only delays.
+  const Gate& g = gate();
+  ASSERT_TRUE(g.r.ok()) << g.r.message;
+  std::vector<ffdrive::traj::QueuedPoint> pts;
+  for (std::size_t k = 0; k < g.q.size(); ++k) {
+    ffdrive::traj::QueuedPoint p;
+    ASSERT_EQ(ffdrive::traj::rad_to_q28(g.q[k], p.q_q28), ffdrive::traj::AngleStatus::kOk);
+    p.last = k + 1 == g.q.size();
+    pts.push_back(p);
+  }
+  using Out = ffdrive::traj::DiffOutput<double>;
+  std::vector<Out> reference;
+  {
+    ffdrive::traj::DiffWindow<double> w(1e-3);
+    Out o;
+    for (const auto& p : pts) {
+      if (w.step(&p, o) == ffdrive::traj::WindowStatus::kOk) {
+        reference.push_back(o);
+      }
+    }
+    while (w.step(nullptr, o) == ffdrive::traj::WindowStatus::kOk) {
+      reference.push_back(o);
+    }
+  }
+  ASSERT_EQ(reference.size(), pts.size());
+  auto ring = std::make_unique<ffdrive::traj::SpscRing<ffdrive::traj::QueuedPoint, 8>>();
+  std::thread producer([&] {
+    for (const auto& p : pts) {
+      while (ring->push(p) != ffdrive::traj::RingStatus::kOk) {
+        std::this_thread::yield();
+      }
+    }
+  });
+  ffdrive::traj::DiffWindow<double> w(1e-3);
+  std::vector<Out> streamed;
+  std::size_t starved = 0;
+  while (streamed.size() < pts.size()) {
+    Out o;
+    const ffdrive::traj::WindowStatus st = w.tick(*ring, o);
+    if (st == ffdrive::traj::WindowStatus::kOk) {
+      streamed.push_back(o);
+    } else if (st == ffdrive::traj::WindowStatus::kStarved ||
+               st == ffdrive::traj::WindowStatus::kIdle) {
+      ++starved;
+      std::this_thread::yield();
+    }
+    ASSERT_NE(st, ffdrive::traj::WindowStatus::kInputWhileDraining);
+  }
+  producer.join();
+  for (std::size_t k = 0; k < pts.size(); ++k) {
+    ASSERT_EQ(streamed[k].index, k);
+    ASSERT_EQ(streamed[k].q_q28, reference[k].q_q28) << k;
+    ASSERT_EQ(streamed[k].qd_rad_s, reference[k].qd_rad_s) << k;
+    ASSERT_EQ(streamed[k].qdd_rad_s2, reference[k].qdd_rad_s2) << k;
+    ASSERT_EQ(streamed[k].rule, reference[k].rule) << k;
+  }
+  RecordProperty("consumer_ticks_without_input", static_cast<int>(starved));
+}
+
+TEST(TrajGatePlan, TickSideAllocatesNothing) {
+  // The window and the ring on the tick path never touch the heap (Eigen's run-time check).
+  const Gate& g = gate();
+  ASSERT_TRUE(g.r.ok()) << g.r.message;
+  auto ring = std::make_unique<ffdrive::traj::SpscRing<ffdrive::traj::QueuedPoint, 1024>>();
+  for (std::size_t k = 0; k < g.q.size() && k < 1000; ++k) {
+    ffdrive::traj::QueuedPoint p;
+    ASSERT_EQ(ffdrive::traj::rad_to_q28(g.q[k], p.q_q28), ffdrive::traj::AngleStatus::kOk);
+    p.last = k + 1 == g.q.size();
+    ASSERT_EQ(ring->push(p), ffdrive::traj::RingStatus::kOk);
+  }
+  ffdrive::traj::DiffWindow<float> w(1e-3f);
+  ffdrive::traj::DiffOutput<float> o;
+  int ok = 0;
+  Eigen::internal::set_is_malloc_allowed(false);
+  for (std::size_t k = 0; k < g.q.size() + 2; ++k) {
+    ok += w.tick(*ring, o) == ffdrive::traj::WindowStatus::kOk ? 1 : 0;
+  }
+  Eigen::internal::set_is_malloc_allowed(true);
+  EXPECT_EQ(ok, static_cast<int>(g.q.size()));
 }
 
 }  // namespace
