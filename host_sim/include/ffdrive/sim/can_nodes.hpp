@@ -1,0 +1,149 @@
+#pragma once
+// The plant's side of the CAN protocol (host only): the six-axis drive device, node 1
+// (docs/protocol.md). Works on any hal::CanPort: the in-memory bus in-process, SocketCAN
+// between the two programs, so both runs take the same protocol path.
+//
+// On SYNC k: (k after the first) the command received for SYNC k−1 is applied — held from the
+// last one when it did not come, zero torque after `command_timeout_syncs` SYNCs without one
+// (a latched drive fault, cleared by controlword 0x0080) — the plant advances 1 ms, the
+// encoders are latched and the feedback TPDO goes out. The plant's time is the SYNC count.
+
+#include <array>
+#include <cstdint>
+#include <string>
+
+#include "ffdrive/can/codec.hpp"
+#include "ffdrive/hal/hal.hpp"
+#include "ffdrive/robot/description.hpp"
+#include "ffdrive/sim/log.hpp"
+
+namespace ffdrive::sim {
+
+class Plant;
+class RigidPlant;
+
+inline can::Frame from_hal(const hal::CanFrame& f) {
+  can::Frame c;
+  c.id = f.id;
+  c.len = f.len;
+  c.fd = f.fd;
+  c.data = f.data;
+  return c;
+}
+inline hal::CanFrame to_hal(const can::Frame& f) {
+  hal::CanFrame h;
+  h.id = f.id;
+  h.len = f.len;
+  h.fd = f.fd;
+  h.data = f.data;
+  return h;
+}
+
+// What the drive node needs from a simulated arm.
+class DrivePlant {
+ public:
+  virtual ~DrivePlant() = default;
+  virtual void set_motor_torque(const JointVec<double>& motor_torque_Nm) = 0;
+  virtual void advance_1ms() = 0;
+  virtual std::array<std::uint32_t, kNumJoints> encoders() const = 0;
+  virtual std::uint8_t saturated_mask() const = 0;
+  virtual void record(LogRow& row) const = 0;  // the plant's half of a log row
+};
+
+class SimbodyDrivePlant final : public DrivePlant {
+ public:
+  explicit SimbodyDrivePlant(Plant& p) : plant_(p) {}
+  void set_motor_torque(const JointVec<double>& motor_torque_Nm) override;
+  void advance_1ms() override;
+  std::array<std::uint32_t, kNumJoints> encoders() const override;
+  std::uint8_t saturated_mask() const override;
+  void record(LogRow& row) const override;
+
+ private:
+  Plant& plant_;
+};
+
+// The rigid forward-dynamics plant (fast tests): gear ratios from the description.
+class RigidDrivePlant final : public DrivePlant {
+ public:
+  RigidDrivePlant(RigidPlant& p, const robot::Description& d) : plant_(p), desc_(d) {}
+  void set_motor_torque(const JointVec<double>& motor_torque_Nm) override;
+  void advance_1ms() override;
+  std::array<std::uint32_t, kNumJoints> encoders() const override;
+  std::uint8_t saturated_mask() const override { return 0; }
+  void record(LogRow& row) const override;
+
+ private:
+  RigidPlant& plant_;
+  const robot::Description& desc_;
+  JointVec<double> torque_joint_Nm_ = JointVec<double>::Zero();
+  double time_s_ = 0.0;
+};
+
+struct DriveNodeConfig {
+  // SYNCs without a valid command before the drive removes torque (cat. 0 on the drive side).
+  std::uint32_t command_timeout_syncs = 10;
+  bool record_rows = true;  // keep the plant's half of each tick's log row
+};
+
+struct DriveNodeStats {
+  std::uint32_t syncs = 0;
+  std::uint32_t sync_gaps = 0;       // SYNC counter jumped (SYNCs lost on the way)
+  std::uint32_t commands = 0;        // valid commands taken
+  std::uint32_t stale_commands = 0;  // valid, but for an older SYNC (late)
+  std::uint32_t held_ticks = 0;      // ticks advanced with the previous command (none came)
+  std::uint32_t timeouts = 0;        // command timeouts (torque removed)
+  std::uint32_t ignored = 0;         // protocol frames addressed to other nodes
+  std::uint32_t send_failures = 0;   // feedback or EMCY not accepted by the port
+  can::RejectCounters rejects;       // refused frames by reason
+  can::SeqTracker command_seq;       // loss / duplicates / reordering of the RPDO
+};
+
+class DriveNode {
+ public:
+  DriveNode(hal::CanPort& port, DrivePlant& plant, const DriveNodeConfig& config = {});
+
+  // Handles every frame pending on the port. Returns the number of frames handled.
+  int service();
+  // Handles one frame (tests, or a caller that reads the port itself).
+  void handle(const can::Frame& f);
+
+  bool stop_requested() const { return stop_requested_; }  // NMT stop received
+  bool fault() const { return fault_; }
+  const DriveNodeStats& stats() const { return stats_; }
+  const Log& rows() const { return rows_; }
+
+ private:
+  void on_sync(const can::Sync& s);
+  void on_command(const can::DriveCommand& c);
+  void reject(const can::Frame& f, can::Reject r);
+  std::uint16_t statusword() const;
+
+  hal::CanPort& port_;
+  DrivePlant& plant_;
+  DriveNodeConfig config_;
+  DriveNodeStats stats_;
+  Log rows_;
+  bool started_ = false;
+  std::uint8_t sync_counter_ = 0;
+  bool command_for_this_sync_ = false;
+  can::DriveCommand last_command_;
+  bool have_command_ = false;
+  std::uint32_t missing_ = 0;
+  bool fault_ = false;
+  bool late_ = false;
+  bool stop_requested_ = false;
+  bool emcy_sent_this_sync_ = false;
+  std::uint16_t tx_seq_ = 0;
+};
+
+// ---- Exact per-tick row files: every double as a C99 hex float, so a file read back gives
+// the same bits (the two programs each write their half; merge_rows joins them). ----
+
+enum class RowHalf : std::uint8_t { kController, kPlant };
+bool write_rows_exact(const std::string& path, const Log& rows, RowHalf half);
+bool read_rows_exact(const std::string& path, Log& rows, RowHalf half, std::string& error);
+// Controller fields from `controller`, plant fields from `plant`; false when the counts differ.
+bool merge_rows(const Log& controller, const Log& plant, Log& out, std::string& error);
+
+}  // namespace ffdrive::sim

@@ -1,0 +1,569 @@
+#pragma once
+// The firmware's side of the CAN protocol (host build of the firmware node, docs/protocol.md):
+// the controller core, the SYNC producer, the drive's command RPDO, the command/reply service
+// for outside clients, status TPDO, heartbeat and EMCY. Works on any hal::CanPort; the caller
+// decides when a tick happens (lockstep: when the feedback has come; real time: on a timer):
+//
+//   session.begin_tick();            // SYNC k (plus status / heartbeat when due)
+//   ... session.drain() until session.feedback_ready() or the tick's deadline ...
+//   session.finish_tick();           // controller tick on the feedback, RPDO k
+//
+// Feedback watchdog: a tick without the feedback answering its SYNC runs on encoder counts
+// extrapolated from the last two (bounded, at most feedback_timeout_ticks in a row); after that
+// the encoder read is reported failed and the controller latches kEncoderInvalid (stop cat. 0).
+// Only the drive's feedback TPDO feeds this watchdog: commands, status or any other frame do
+// not. (The controller has no watchdog input of its own; this adapter uses the encoder-valid
+// flag, see docs/protocol.md.)
+//
+// The optional script runs the experiment as ffdrive-sim does (sim/experiment.cpp): enable
+// after the first valid read, hold settle_s, queue the points and start, hold after_stop_s.
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "ffdrive/can/codec.hpp"
+#include "ffdrive/control/controller.hpp"
+#include "ffdrive/control/setup.hpp"
+#include "ffdrive/hal/hal.hpp"
+#include "ffdrive/robot/description.hpp"
+#include "ffdrive/robot/rnea.hpp"
+#include "ffdrive/sim/can_nodes.hpp"
+#include "ffdrive/sim/log.hpp"
+
+namespace ffdrive::sim {
+
+struct SessionConfig {
+  control::Method method = control::Method::kComplete;
+  bool scripted = true;         // false: only commands from the bus move the state machine
+  double settle_s = 0.3;        // script: hold at the first point before the start
+  double after_stop_s = 2.5;    // script: hold after the last point
+  std::uint32_t max_ticks = 0;  // stop after this many ticks (0: when the script is done)
+  // Consecutive ticks run on extrapolated feedback before the encoder read counts as failed.
+  std::uint32_t feedback_timeout_ticks = 10;
+  std::uint32_t status_period_ticks = 10;      // firmware status TPDO (100 Hz)
+  std::uint32_t heartbeat_period_ticks = 100;  // heartbeat (10 Hz)
+  std::array<std::int64_t, kNumJoints> encoder_zero_counts{};
+  bool record_rows = true;
+};
+
+struct SessionStats {
+  std::uint32_t ticks = 0;
+  std::uint32_t feedback_on_time = 0;
+  std::uint32_t feedback_late = 0;     // ticks run on extrapolated counts
+  std::uint32_t feedback_failed = 0;   // ticks with the encoder read reported failed
+  std::uint32_t max_late_run = 0;      // longest run of consecutive late ticks
+  std::uint32_t stale_feedback = 0;    // feedback for an older SYNC (arrived too late)
+  std::uint32_t commands = 0;          // client commands executed
+  std::uint32_t commands_refused = 0;  // executed but refused by the state machine
+  std::uint32_t ignored = 0;           // protocol frames for other nodes
+  std::uint32_t emcy_sent = 0;
+  std::uint32_t drive_emcy = 0;  // EMCY frames received from the drive
+  std::uint32_t send_failures = 0;
+  std::uint32_t encode_failures = 0;  // an RPDO not encodable (never sent; zero torque sent)
+  std::uint32_t deadline_misses = 0;  // reported by the caller's timer loop
+  can::RejectCounters rejects;
+  can::SeqTracker feedback_seq;
+};
+
+template <typename S>
+class FirmwareSession {
+ public:
+  FirmwareSession(hal::CanPort& port, const robot::Description& desc,
+                  std::vector<JointVec<double>> q_points, const SessionConfig& cfg,
+                  const JointVec<double>& gain_pose)
+      : port_(port),
+        cfg_(cfg),
+        q_points_(std::move(q_points)),
+        model_(robot::make_rnea_model<S>(desc)),
+        ctrl_(make_controller_config(desc, cfg, gain_pose), model_) {
+    send_heartbeat(can::kHbBootUp);
+  }
+
+  // ---- The tick, in three calls ----
+
+  void begin_tick() {
+    sync_counter_ = can::next_sync_counter(sync_counter_);
+    have_feedback_ = false;
+    emcy_this_tick_ = false;
+    can::Frame f;
+    if (can::encode(can::Sync{sync_counter_}, f) == can::Reject::kNone)
+      send(f);
+  }
+
+  // Reads every frame pending on the port.
+  int drain() {
+    int n = 0;
+    hal::CanFrame h;
+    while (port_.receive(h) == hal::CanStatus::kOk) {
+      handle(from_hal(h));
+      ++n;
+    }
+    return n;
+  }
+
+  bool feedback_ready() const { return have_feedback_; }
+
+  template <typename CycleCounter>
+  void finish_tick(CycleCounter& clock) {
+    control::TickInput in;
+    in.tick = tick_;
+    if (have_feedback_) {
+      in.encoder_raw = feedback_.position_counts;
+      late_run_ = 0;
+      ++stats_.feedback_on_time;
+    } else if (primed_ && late_run_ < cfg_.feedback_timeout_ticks) {
+      // Hold the motion for a bounded time: linear extrapolation in wrapping counts.
+      for (std::size_t j = 0; j < kNumJoints; ++j)
+        in.encoder_raw[j] = last_raw_[j] + (last_raw_[j] - prev_raw_[j]);
+      ++late_run_;
+      ++stats_.feedback_late;
+    } else {
+      in.encoder_raw = last_raw_;
+      in.encoder_read_ok = false;
+      if (late_run_ < UINT32_MAX)
+        ++late_run_;
+      ++stats_.feedback_failed;
+    }
+    if (late_run_ > stats_.max_late_run)
+      stats_.max_late_run = late_run_;
+    if (in.encoder_read_ok) {
+      prev_raw_ = primed_ ? last_raw_ : in.encoder_raw;
+      last_raw_ = in.encoder_raw;
+      primed_ = true;
+    }
+
+    const control::TickOutput<S>& out = ctrl_.tick(in, clock);
+    send_command(out);
+    report_faults();
+    if (cfg_.record_rows)
+      record_row();
+    ++tick_;
+    ++stats_.ticks;
+    if (cfg_.status_period_ticks != 0u && tick_ % cfg_.status_period_ticks == 0u)
+      send_status();
+    if (cfg_.heartbeat_period_ticks != 0u && tick_ % cfg_.heartbeat_period_ticks == 0u)
+      send_heartbeat(can::kHbOperational);
+    run_script();
+    if (cfg_.max_ticks != 0u && tick_ >= cfg_.max_ticks)
+      done_ = true;
+  }
+
+  // Tells every node the run is over (NMT stop): the plant program ends on it.
+  void send_stop() {
+    can::Frame f;
+    if (can::encode(can::Nmt{can::kNmtStop, 0}, f) == can::Reject::kNone)
+      send(f);
+  }
+
+  void handle(const can::Frame& f) {
+    switch (f.id) {
+      case can::kDriveFeedbackId: {
+        can::DriveFeedback fb;
+        const can::Reject r = can::decode(f, fb);
+        if (r != can::Reject::kNone)
+          return reject(f, r);
+        stats_.feedback_seq.observe(fb.seq);
+        if (fb.sync_counter != sync_counter_ || have_feedback_) {
+          ++stats_.stale_feedback;  // for an older SYNC, or a duplicate: never fed to the tick
+          return;
+        }
+        feedback_ = fb;
+        have_feedback_ = true;
+        return;
+      }
+      case can::kFwCommandId: {
+        can::Command c;
+        const can::Reject r = can::decode(f, c);
+        if (r != can::Reject::kNone)
+          return reject(f, r);
+        return execute(c);
+      }
+      case can::emcy_id(can::kDriveNode): {
+        can::Emcy e;
+        const can::Reject r = can::decode(f, can::kDriveNode, e);
+        if (r != can::Reject::kNone)
+          return reject(f, r);
+        ++stats_.drive_emcy;
+        return;
+      }
+      case can::heartbeat_id(can::kDriveNode): {
+        can::Heartbeat hb;
+        const can::Reject r = can::decode(f, can::kDriveNode, hb);
+        if (r != can::Reject::kNone)
+          return reject(f, r);
+        return;
+      }
+      case can::kSyncId:
+      case can::kDriveCommandId:
+      case can::kFwReplyId:
+      case can::kFwStatusId:
+      case can::kNmtId:
+        ++stats_.ignored;  // our own kinds of frames from someone else: not for us
+        return;
+      default:
+        return reject(f, can::Reject::kUnknownId);
+    }
+  }
+
+  void add_deadline_misses(std::uint32_t n) { stats_.deadline_misses += n; }
+
+  bool done() const { return done_; }
+  bool failed() const { return !failure_.empty(); }
+  const std::string& failure() const { return failure_; }
+  bool completed() const { return completed_; }  // script: the trajectory ran to its end
+  std::uint32_t tick() const { return tick_; }
+  const SessionStats& stats() const { return stats_; }
+  const Log& rows() const { return rows_; }
+  control::Controller<S>& controller() { return ctrl_; }
+  std::uint16_t statusword() const { return make_statusword(); }
+
+ private:
+  static control::ControllerConfig<S> make_controller_config(const robot::Description& desc,
+                                                             const SessionConfig& cfg,
+                                                             const JointVec<double>& pose) {
+    const control::Gains<double> gd = control::place_gains<double>(desc, pose);
+    control::Gains<S> g;
+    g.kp_Nm_per_rad = gd.kp_Nm_per_rad.template cast<S>();
+    g.kd_Nms_per_rad = gd.kd_Nms_per_rad.template cast<S>();
+    control::ControllerConfig<S> c = control::make_config<S>(desc, g, cfg.method);
+    for (std::size_t j = 0; j < kNumJoints; ++j)
+      c.zero_counts[j] = cfg.encoder_zero_counts[j];
+    return c;
+  }
+
+  void send(const can::Frame& f) {
+    if (port_.send(to_hal(f)) != hal::CanStatus::kOk)
+      ++stats_.send_failures;
+  }
+
+  void send_heartbeat(std::uint8_t state) {
+    can::Frame f;
+    if (can::encode(can::kFirmwareNode, can::Heartbeat{state}, f) == can::Reject::kNone)
+      send(f);
+  }
+
+  static std::uint16_t saturate16(std::uint32_t v) {
+    return static_cast<std::uint16_t>(v > 0xFFFFu ? 0xFFFFu : v);
+  }
+
+  std::uint16_t make_statusword() const {
+    using namespace can::sw;
+    const auto& st = ctrl_.status();
+    std::uint16_t w = kRemote;
+    constexpr std::uint16_t kOn =
+        kReadyToSwitchOn | kSwitchedOn | kOperationEnabled | kVoltageEnabled;
+    switch (st.state) {
+      case control::State::kBoot:
+        w |= kSwitchOnDisabled;
+        break;
+      case control::State::kDisabled:
+        w |= kReadyToSwitchOn | kQuickStopOff;
+        break;
+      case control::State::kHolding:
+        w |= kOn | kQuickStopOff | kTargetReached;
+        break;
+      case control::State::kTracking:
+        w |= kOn | kQuickStopOff | kTracking;
+        break;
+      case control::State::kStopping:
+        w |= kOn;  // quick-stop bit 0: the stop ramp runs
+        break;
+      case control::State::kFault:
+        w |= kFault;
+        break;
+    }
+    if (st.saturated_mask != 0u)
+      w |= kInternalLimit | kWarning;
+    if (late_run_ != 0u)
+      w |= kFeedbackLate | kWarning;
+    return w;
+  }
+
+  void send_command(const control::TickOutput<S>& out) {
+    const auto& st = ctrl_.status();
+    can::DriveCommand c;
+    c.seq = tx_seq_++;
+    c.sync_counter = sync_counter_;
+    c.controlword = out.power_stage_on ? can::kCwEnableOperation : can::kCwShutdown;
+    bool ok = true;
+    for (std::size_t j = 0; j < kNumJoints; ++j) {
+      const auto i = static_cast<Eigen::Index>(j);
+      // Feedforward of the method (joint side) as the drive's torque offset, motor side.
+      const S ff = st.torque.gravity(i) + st.torque.inertial(i) + st.torque.coriolis(i) +
+                   st.torque.friction(i);
+      const S ff_motor = out.power_stage_on ? ff / ctrl_.config().gear_ratio(i) : S(0);
+      const S ff_signed = ctrl_.config().direction[j] < 0 ? -ff_motor : ff_motor;
+      std::int32_t total = 0, offset = 0;
+      ok = ok && can::torque_to_uNm(out.motor_torque_Nm[j], total) == can::Reject::kNone &&
+           can::torque_to_uNm(ff_signed, offset) == can::Reject::kNone;
+      // target = saturated command − offset: target + offset is the command, exactly.
+      const std::int64_t target = static_cast<std::int64_t>(total) - offset;
+      if (target > can::kMaxTorque_uNm || target < -can::kMaxTorque_uNm)
+        ok = false;
+      c.target_torque_uNm[j] = static_cast<std::int32_t>(ok ? target : 0);
+      c.torque_offset_uNm[j] = ok ? offset : 0;
+    }
+    can::Frame f;
+    if (!ok || can::encode(c, f) != can::Reject::kNone) {
+      // Nothing unrepresentable goes on the wire: the drive gets zero torque, power off.
+      ++stats_.encode_failures;
+      c.controlword = can::kCwShutdown;
+      c.target_torque_uNm = {};
+      c.torque_offset_uNm = {};
+      if (can::encode(c, f) != can::Reject::kNone)
+        return;
+    }
+    send(f);
+  }
+
+  void reject(const can::Frame& f, can::Reject r) {
+    stats_.rejects.count(r);
+    if (emcy_this_tick_)
+      return;  // one EMCY per tick at most: a flood of bad frames must not flood the bus
+    emcy_this_tick_ = true;
+    can::Emcy e;
+    e.error_code = r == can::Reject::kWrongLength ? can::kEmcyPdoLength : can::kEmcyCommunication;
+    e.error_register = 0x11;  // generic + communication
+    e.reason = static_cast<std::uint8_t>(r);
+    e.frame_id = static_cast<std::uint16_t>(f.id & 0xFFFFu);
+    e.count = saturate16(stats_.rejects.total);
+    can::Frame out;
+    if (can::encode(can::kFirmwareNode, e, out) == can::Reject::kNone) {
+      send(out);
+      ++stats_.emcy_sent;
+    }
+  }
+
+  void report_faults() {
+    const std::uint32_t faults = ctrl_.status().faults;
+    if ((faults & ~reported_faults_) != 0u) {
+      can::Emcy e;
+      e.error_code = can::kEmcyDeviceSpecific;
+      e.error_register = 0x01;
+      e.frame_id = static_cast<std::uint16_t>(faults & 0xFFFFu);
+      e.count = saturate16(stats_.rejects.total);
+      can::Frame out;
+      if (can::encode(can::kFirmwareNode, e, out) == can::Reject::kNone) {
+        send(out);
+        ++stats_.emcy_sent;
+      }
+    }
+    reported_faults_ = faults;
+  }
+
+  void send_status() {
+    const auto& st = ctrl_.status();
+    can::FwStatus s;
+    s.seq = status_seq_++;
+    s.state = static_cast<std::uint8_t>(st.state);
+    s.method = static_cast<std::uint8_t>(st.method);
+    s.statusword = make_statusword();
+    s.last_refusal = static_cast<std::uint8_t>(st.last_refusal);
+    s.saturated_mask = st.saturated_mask;
+    s.faults = st.faults & can::kFaultBitsMask;
+    s.tick = st.tick;
+    s.bad_frames = saturate16(stats_.rejects.total);
+    s.deadline_misses = saturate16(stats_.deadline_misses);
+    can::Frame f;
+    if (can::encode(s, f) == can::Reject::kNone)
+      send(f);
+  }
+
+  void execute(const can::Command& c) {
+    ++stats_.commands;
+    control::Refusal r = control::Refusal::kNone;
+    switch (c.code) {
+      case can::CommandCode::kEnable:
+        r = ctrl_.enable();
+        if (r == control::Refusal::kNone && !cfg_.scripted)
+          begin_feeding();
+        break;
+      case can::CommandCode::kDisable:
+        r = ctrl_.disable();
+        break;
+      case can::CommandCode::kStart:
+        r = ctrl_.start();
+        break;
+      case can::CommandCode::kStop:
+        r = ctrl_.stop();
+        break;
+      case can::CommandCode::kSetMethod:
+        r = ctrl_.set_method(static_cast<control::Method>(c.argument));
+        break;
+      case can::CommandCode::kClearFault:
+        r = ctrl_.clear_fault();
+        break;
+      case can::CommandCode::kStatusRequest:
+        break;
+    }
+    if (r != control::Refusal::kNone)
+      ++stats_.commands_refused;
+    can::Reply rep;
+    rep.code = static_cast<std::uint8_t>(c.code);
+    rep.token = c.token;
+    rep.result = static_cast<std::uint8_t>(r);
+    rep.state = static_cast<std::uint8_t>(ctrl_.state());
+    rep.statusword = make_statusword();
+    rep.faults = static_cast<std::uint16_t>(ctrl_.status().faults & 0xFFFFu);
+    can::Frame f;
+    if (can::encode(rep, f) == can::Reject::kNone)
+      send(f);
+  }
+
+  void begin_feeding() {
+    next_point_ = 0;
+    feeding_ = !q_points_.empty();
+    feed();
+  }
+
+  // Producer side of the controller's queue: as many points as it takes now.
+  bool feed() {
+    while (feeding_ && next_point_ < q_points_.size()) {
+      traj::QueuedPoint p;
+      std::size_t bad = 0;
+      if (traj::rad_to_q28(q_points_[next_point_], p.q_q28, &bad) != traj::AngleStatus::kOk)
+        return false;
+      p.last = next_point_ + 1 == q_points_.size();
+      if (ctrl_.queue().push(p) != traj::RingStatus::kOk)
+        break;
+      ++next_point_;
+    }
+    return true;
+  }
+
+  void run_script() {
+    const control::State s = ctrl_.state();
+    if (!cfg_.scripted) {
+      // Keep the queue topped up while a trajectory is pending or running.
+      if (s == control::State::kHolding || s == control::State::kTracking)
+        feed();
+      else
+        feeding_ = false;
+      return;
+    }
+    switch (phase_) {
+      case Phase::kBoot:
+        if (s == control::State::kDisabled) {
+          if (ctrl_.enable() != control::Refusal::kNone)
+            return fail("enable refused");
+          phase_ = Phase::kSettle;
+          count_ = 0;
+        }
+        break;
+      case Phase::kSettle:
+        if (++count_ >= static_cast<std::uint32_t>(cfg_.settle_s / kTick_s + 0.5)) {
+          next_point_ = 0;
+          feeding_ = true;
+          if (!feed())
+            return fail("a joint point is outside the Q3.28 range");
+          const control::Refusal r = ctrl_.start();
+          if (r != control::Refusal::kNone)
+            return fail(std::string("start refused: ") + control::to_string(r));
+          phase_ = Phase::kTrack;
+        }
+        break;
+      case Phase::kTrack:
+        feed();
+        if (s != control::State::kTracking) {
+          completed_ = s == control::State::kHolding;
+          if (!completed_)
+            failure_ = std::string("trajectory ended in state ") + control::to_string(s);
+          phase_ = Phase::kAfter;
+          count_ = 0;
+          if (cfg_.after_stop_s <= 0.0)
+            done_ = true;
+        }
+        break;
+      case Phase::kAfter:
+        if (++count_ >= static_cast<std::uint32_t>(cfg_.after_stop_s / kTick_s + 0.5))
+          done_ = true;
+        break;
+      case Phase::kDone:
+        break;
+    }
+  }
+
+  void fail(const std::string& why) {
+    failure_ = why;
+    done_ = true;
+    phase_ = Phase::kDone;
+  }
+
+  void record_row() {
+    const auto& st = ctrl_.status();
+    LogRow row;
+    row.state = static_cast<std::uint8_t>(st.state);
+    row.fault_code = static_cast<std::uint16_t>(st.faults & 0xFFFFu);
+    row.q_ref_rad = st.q_ref_rad.template cast<double>();
+    row.qd_ref_rad_s = st.qd_ref_rad_s.template cast<double>();
+    row.qdd_ref_rad_s2 = st.qdd_ref_rad_s2.template cast<double>();
+    row.q_meas_rad = st.q_rad.template cast<double>();
+    row.tau_pd_Nm = st.torque.pd.template cast<double>();
+    row.tau_gravity_Nm = st.torque.gravity.template cast<double>();
+    row.tau_inertial_Nm = st.torque.inertial.template cast<double>();
+    row.tau_coriolis_Nm = st.torque.coriolis.template cast<double>();
+    row.tau_friction_Nm = st.torque.friction.template cast<double>();
+    row.tau_command_Nm = st.torque.command.template cast<double>();
+    rows_.push_back(row);
+  }
+
+  enum class Phase : std::uint8_t { kBoot, kSettle, kTrack, kAfter, kDone };
+
+  hal::CanPort& port_;
+  SessionConfig cfg_;
+  std::vector<JointVec<double>> q_points_;
+  robot::RneaModel<S> model_;
+  control::Controller<S> ctrl_;
+  SessionStats stats_;
+  Log rows_;
+  std::uint32_t tick_ = 0;
+  std::uint8_t sync_counter_ = 0;  // 0 before the first SYNC; then 1..240
+  std::uint16_t tx_seq_ = 0, status_seq_ = 0;
+  bool have_feedback_ = false;
+  can::DriveFeedback feedback_;
+  bool primed_ = false;
+  std::array<std::uint32_t, kNumJoints> last_raw_{}, prev_raw_{};
+  std::uint32_t late_run_ = 0;
+  bool emcy_this_tick_ = false;
+  std::uint32_t reported_faults_ = 0;
+  Phase phase_ = Phase::kBoot;
+  std::uint32_t count_ = 0;
+  std::size_t next_point_ = 0;
+  bool feeding_ = false;
+  bool done_ = false;
+  bool completed_ = false;
+  std::string failure_;
+};
+
+// A fixed-step cycle counter for lockstep runs (stage timers count a budget, not wall time).
+struct LockstepCycles {
+  std::uint32_t cycles = 0;
+  std::uint32_t cycle_count() { return cycles; }
+};
+
+// ---- The whole run in one process over the in-memory bus (same protocol path as vcan) ----
+
+struct BusRunConfig {
+  SessionConfig session;
+  bool use_float = true;   // controller scalar: float (the M4F variant) or double
+  std::uint64_t seed = 1;  // plant seed (PlantConfig defaults otherwise)
+  double payload_kg = 3.0;
+  DriveNodeConfig drive;
+  bool rigid_plant = false;  // tests: the rigid forward-dynamics plant instead of Simbody
+};
+
+struct BusRunResult {
+  bool ok = false;  // ran to its end (script done) without a protocol failure
+  bool completed = false;
+  std::string message;
+  Log controller_rows, plant_rows, log;  // halves and merged
+  SessionStats session;
+  DriveNodeStats drive;
+};
+
+BusRunResult run_over_memory_bus(const std::vector<JointVec<double>>& q_points,
+                                 const BusRunConfig& config);
+
+}  // namespace ffdrive::sim

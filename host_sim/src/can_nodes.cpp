@@ -1,0 +1,365 @@
+// The six-axis drive device on CAN (plant side) and the exact row files (host only).
+#include "ffdrive/sim/can_nodes.hpp"
+
+#include <cinttypes>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+
+#include "ffdrive/sim/plant.hpp"
+#include "ffdrive/sim/rigid_plant.hpp"
+
+namespace ffdrive::sim {
+
+// ---- Plant adapters ----
+
+void SimbodyDrivePlant::set_motor_torque(const JointVec<double>& motor_torque_Nm) {
+  plant_.set_motor_torque_command(motor_torque_Nm);
+}
+void SimbodyDrivePlant::advance_1ms() {
+  plant_.advance_1ms();
+}
+std::array<std::uint32_t, kNumJoints> SimbodyDrivePlant::encoders() const {
+  return plant_.sensors().encoder_raw;
+}
+std::uint8_t SimbodyDrivePlant::saturated_mask() const {
+  std::uint8_t m = 0;
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    if (plant_.sensors().saturated[j])
+      m = static_cast<std::uint8_t>(m | (1u << j));
+  }
+  return m;
+}
+void SimbodyDrivePlant::record(LogRow& row) const {
+  record_plant(plant_.sensors(), row);
+}
+
+void RigidDrivePlant::set_motor_torque(const JointVec<double>& motor_torque_Nm) {
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    const auto i = static_cast<Eigen::Index>(j);
+    torque_joint_Nm_(i) = motor_torque_Nm(i) * desc_.drives[j].gear_ratio;
+  }
+}
+void RigidDrivePlant::advance_1ms() {
+  plant_.advance(torque_joint_Nm_);
+  time_s_ += kTick_s;
+}
+std::array<std::uint32_t, kNumJoints> RigidDrivePlant::encoders() const {
+  return plant_.encoder_raw();
+}
+void RigidDrivePlant::record(LogRow& row) const {
+  row.time_s = time_s_;
+  row.q_link_true_rad = plant_.q();
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    const auto i = static_cast<Eigen::Index>(j);
+    row.motor_torque_actual_Nm(i) = torque_joint_Nm_(i) / desc_.drives[j].gear_ratio;
+  }
+}
+
+// ---- Drive node ----
+
+DriveNode::DriveNode(hal::CanPort& port, DrivePlant& plant, const DriveNodeConfig& config)
+    : port_(port), plant_(plant), config_(config) {
+  can::Frame f;
+  if (can::encode(can::kDriveNode, can::Heartbeat{can::kHbBootUp}, f) == can::Reject::kNone &&
+      port_.send(to_hal(f)) != hal::CanStatus::kOk) {
+    ++stats_.send_failures;
+  }
+}
+
+int DriveNode::service() {
+  int n = 0;
+  hal::CanFrame h;
+  while (port_.receive(h) == hal::CanStatus::kOk) {
+    handle(from_hal(h));
+    ++n;
+  }
+  return n;
+}
+
+void DriveNode::handle(const can::Frame& f) {
+  switch (f.id) {
+    case can::kSyncId: {
+      can::Sync s;
+      const can::Reject r = can::decode(f, s);
+      if (r != can::Reject::kNone)
+        return reject(f, r);
+      return on_sync(s);
+    }
+    case can::kDriveCommandId: {
+      can::DriveCommand c;
+      const can::Reject r = can::decode(f, c);
+      if (r != can::Reject::kNone)
+        return reject(f, r);
+      return on_command(c);
+    }
+    case can::kNmtId: {
+      can::Nmt m;
+      const can::Reject r = can::decode(f, m);
+      if (r != can::Reject::kNone)
+        return reject(f, r);
+      if ((m.node == 0u || m.node == can::kDriveNode) && m.command == can::kNmtStop)
+        stop_requested_ = true;
+      return;
+    }
+    default:
+      break;
+  }
+  // The rest of the protocol is for other nodes; anything else is not ours to take.
+  const std::uint32_t id = f.id;
+  const bool protocol = id == can::kFwStatusId || id == can::kFwCommandId ||
+                        id == can::kFwReplyId || id == can::emcy_id(can::kFirmwareNode) ||
+                        id == can::heartbeat_id(can::kFirmwareNode) || id == can::kDriveFeedbackId;
+  if (protocol) {
+    ++stats_.ignored;
+    return;
+  }
+  reject(f, can::Reject::kUnknownId);
+}
+
+void DriveNode::reject(const can::Frame& f, can::Reject r) {
+  stats_.rejects.count(r);
+  if (emcy_sent_this_sync_)
+    return;  // at most one EMCY per tick: a flood of bad frames must not flood the bus
+  emcy_sent_this_sync_ = true;
+  can::Emcy e;
+  e.error_code = r == can::Reject::kWrongLength ? can::kEmcyPdoLength : can::kEmcyCommunication;
+  e.error_register = 0x11;  // generic + communication
+  e.reason = static_cast<std::uint8_t>(r);
+  e.frame_id = static_cast<std::uint16_t>(f.id & 0xFFFFu);
+  e.count =
+      static_cast<std::uint16_t>(stats_.rejects.total > 0xFFFFu ? 0xFFFFu : stats_.rejects.total);
+  can::Frame out;
+  if (can::encode(can::kDriveNode, e, out) == can::Reject::kNone &&
+      port_.send(to_hal(out)) != hal::CanStatus::kOk) {
+    ++stats_.send_failures;
+  }
+}
+
+void DriveNode::on_command(const can::DriveCommand& c) {
+  stats_.command_seq.observe(c.seq);
+  if (!started_ || c.sync_counter != sync_counter_) {
+    ++stats_.stale_commands;  // answers an older SYNC: too late to be applied
+    return;
+  }
+  if (c.controlword == can::kCwFaultReset) {
+    fault_ = false;
+    missing_ = 0;
+  }
+  last_command_ = c;
+  have_command_ = true;
+  command_for_this_sync_ = true;
+  ++stats_.commands;
+}
+
+std::uint16_t DriveNode::statusword() const {
+  std::uint16_t w = can::sw::kRemote;
+  if (fault_) {
+    w |= can::sw::kFault | can::sw::kCommandTimeout;
+  } else if (have_command_ && last_command_.controlword == can::kCwEnableOperation) {
+    w |= can::sw::kReadyToSwitchOn | can::sw::kSwitchedOn | can::sw::kOperationEnabled |
+         can::sw::kVoltageEnabled | can::sw::kQuickStopOff;
+  } else {
+    w |= can::sw::kReadyToSwitchOn | can::sw::kQuickStopOff;
+  }
+  if (late_)
+    w |= can::sw::kWarning;
+  if (plant_.saturated_mask() != 0u)
+    w |= can::sw::kInternalLimit;
+  return w;
+}
+
+void DriveNode::on_sync(const can::Sync& s) {
+  ++stats_.syncs;
+  emcy_sent_this_sync_ = false;
+  if (started_) {
+    if (s.counter != can::next_sync_counter(sync_counter_))
+      ++stats_.sync_gaps;
+    late_ = !command_for_this_sync_;
+    if (late_) {
+      ++stats_.held_ticks;
+      if (++missing_ > config_.command_timeout_syncs && !fault_) {
+        fault_ = true;  // no command for too long: torque off until a fault reset
+        ++stats_.timeouts;
+      }
+    } else {
+      missing_ = 0;
+    }
+    JointVec<double> motor = JointVec<double>::Zero();
+    if (!fault_ && have_command_ && last_command_.controlword == can::kCwEnableOperation) {
+      for (std::size_t j = 0; j < kNumJoints; ++j) {
+        // Cyclic synchronous torque: target + offset, both µN·m (exact integer sum).
+        const std::int64_t sum = static_cast<std::int64_t>(last_command_.target_torque_uNm[j]) +
+                                 last_command_.torque_offset_uNm[j];
+        motor(static_cast<Eigen::Index>(j)) = static_cast<double>(sum) * 1e-6;
+      }
+    }
+    plant_.set_motor_torque(motor);
+    plant_.advance_1ms();
+  }
+  started_ = true;
+  sync_counter_ = s.counter;
+  command_for_this_sync_ = false;
+
+  if (config_.record_rows) {
+    LogRow row;
+    plant_.record(row);
+    rows_.push_back(row);
+  }
+  can::DriveFeedback fb;
+  fb.seq = tx_seq_++;
+  fb.sync_counter = s.counter;
+  fb.statusword = statusword();
+  fb.saturated_mask = plant_.saturated_mask();
+  fb.position_counts = plant_.encoders();
+  can::Frame out;
+  if (can::encode(fb, out) != can::Reject::kNone || port_.send(to_hal(out)) != hal::CanStatus::kOk)
+    ++stats_.send_failures;
+}
+
+// ---- Exact row files ----
+
+namespace {
+
+struct FileCloser {
+  void operator()(std::FILE* f) const { std::fclose(f); }
+};
+using File = std::unique_ptr<std::FILE, FileCloser>;
+
+// Doubles of each half, in file order.
+template <typename Fn>
+void for_each_double(LogRow& r, RowHalf half, Fn&& fn) {
+  auto joints = [&](JointVec<double>& v) {
+    for (Eigen::Index j = 0; j < v.size(); ++j)
+      fn(v(j));
+  };
+  if (half == RowHalf::kController) {
+    joints(r.q_ref_rad);
+    joints(r.qd_ref_rad_s);
+    joints(r.qdd_ref_rad_s2);
+    joints(r.q_meas_rad);
+    joints(r.tau_pd_Nm);
+    joints(r.tau_gravity_Nm);
+    joints(r.tau_inertial_Nm);
+    joints(r.tau_coriolis_Nm);
+    joints(r.tau_friction_Nm);
+    joints(r.tau_command_Nm);
+  } else {
+    fn(r.time_s);
+    joints(r.q_link_true_rad);
+    joints(r.motor_torque_actual_Nm);
+    for (Eigen::Index j = 0; j < 3; ++j)
+      fn(r.tool_accel_m_s2(j));
+    for (Eigen::Index j = 0; j < 3; ++j)
+      fn(r.tool_gravity_m_s2(j));
+    fn(r.base_accel_m_s2);
+  }
+}
+
+const char* half_tag(RowHalf h) {
+  return h == RowHalf::kController ? "ffdrive-rows controller v1" : "ffdrive-rows plant v1";
+}
+
+}  // namespace
+
+bool write_rows_exact(const std::string& path, const Log& rows, RowHalf half) {
+  File f(std::fopen(path.c_str(), "w"));
+  if (!f)
+    return false;
+  std::fprintf(f.get(), "# %s, %zu rows\n", half_tag(half), rows.size());
+  for (const LogRow& row : rows) {
+    LogRow r = row;
+    if (half == RowHalf::kController) {
+      std::fprintf(f.get(), "%u %u", static_cast<unsigned>(r.state),
+                   static_cast<unsigned>(r.fault_code));
+    } else {
+      unsigned mask = 0;
+      for (std::size_t j = 0; j < kNumJoints; ++j)
+        mask |= r.saturated[j] ? (1u << j) : 0u;
+      std::fprintf(f.get(), "%u", mask);
+    }
+    for_each_double(r, half, [&](double& v) { std::fprintf(f.get(), " %a", v); });
+    std::fputc('\n', f.get());
+  }
+  return std::fflush(f.get()) == 0 && !std::ferror(f.get());
+}
+
+bool read_rows_exact(const std::string& path, Log& rows, RowHalf half, std::string& error) {
+  File f(std::fopen(path.c_str(), "r"));
+  if (!f) {
+    error = path + ": cannot open";
+    return false;
+  }
+  Log out;
+  char line[8192];
+  std::size_t n = 0;
+  if (!std::fgets(line, sizeof line, f.get()) || std::strstr(line, half_tag(half)) == nullptr) {
+    error = path + ": not a " + half_tag(half) + " file";
+    return false;
+  }
+  while (std::fgets(line, sizeof line, f.get())) {
+    ++n;
+    LogRow r;
+    char* p = line;
+    char* end = nullptr;
+    auto next_uint = [&](unsigned long& v) {
+      v = std::strtoul(p, &end, 10);
+      if (end == p)
+        return false;
+      p = end;
+      return true;
+    };
+    unsigned long a = 0, b = 0;
+    bool ok = next_uint(a);
+    if (half == RowHalf::kController) {
+      ok = ok && next_uint(b) && a <= 255 && b <= 0xFFFF;
+      r.state = static_cast<std::uint8_t>(a);
+      r.fault_code = static_cast<std::uint16_t>(b);
+    } else {
+      ok = ok && a < 64;
+      for (std::size_t j = 0; j < kNumJoints; ++j)
+        r.saturated[j] = ((a >> j) & 1u) != 0u;
+    }
+    for_each_double(r, half, [&](double& v) {
+      if (!ok)
+        return;
+      v = std::strtod(p, &end);
+      ok = end != p;
+      p = end;
+    });
+    if (!ok) {
+      error = path + ": line " + std::to_string(n + 1) + ": malformed row";
+      return false;
+    }
+    out.push_back(r);
+  }
+  rows = std::move(out);
+  return true;
+}
+
+bool merge_rows(const Log& controller, const Log& plant, Log& out, std::string& error) {
+  if (controller.size() != plant.size()) {
+    error = "controller has " + std::to_string(controller.size()) + " rows, plant " +
+            std::to_string(plant.size());
+    return false;
+  }
+  out.clear();
+  out.reserve(controller.size());
+  for (std::size_t i = 0; i < controller.size(); ++i) {
+    LogRow r = controller[i];
+    const LogRow& p = plant[i];
+    r.time_s = p.time_s;
+    r.q_link_true_rad = p.q_link_true_rad;
+    r.motor_torque_actual_Nm = p.motor_torque_actual_Nm;
+    r.saturated = p.saturated;
+    r.tool_accel_m_s2 = p.tool_accel_m_s2;
+    r.tool_gravity_m_s2 = p.tool_gravity_m_s2;
+    r.base_accel_m_s2 = p.base_accel_m_s2;
+    out.push_back(r);
+  }
+  return true;
+}
+
+}  // namespace ffdrive::sim
