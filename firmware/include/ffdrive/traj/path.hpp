@@ -208,7 +208,7 @@ class PathPlan {
     if (!(ticks_s < limit_ticks)) {
       return PathStatus::kTooLong;
     }
-    std::uint32_t n = static_cast<std::uint32_t>(ticks_s);
+    std::uint32_t n = static_cast<std::uint32_t>(static_cast<std::int32_t>(ticks_s));
     while (S(static_cast<std::int32_t>(n)) * period_s_ < m.duration_s()) {
       ++n;
     }
