@@ -217,6 +217,7 @@ class FirmwareSession {
   const SessionStats& stats() const { return stats_; }
   const Log& rows() const { return rows_; }
   control::Controller<S>& controller() { return ctrl_; }
+  const control::Controller<S>& controller() const { return ctrl_; }
   std::uint16_t statusword() const { return make_statusword(); }
 
  private:

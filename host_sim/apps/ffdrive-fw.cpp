@@ -1,0 +1,467 @@
+// ffdrive-fw: the firmware core built for the host with the SocketCAN HAL (docs/hil.md).
+// Plans the gate path (or --path), talks to the six-axis drive (ffdrive-plant) over CAN:
+// lockstep (the tick advances when the drive has answered) or real time (1 ms timerfd,
+// SCHED_FIFO where allowed, deadline misses counted). Also: the same run in-process over the
+// in-memory bus (--inproc), the merge of the two programs' row files (--merge), a candump log
+// decoder (--decode) and the bus-load table (--bus-load).
+#include <errno.h>
+#include <poll.h>
+#include <sched.h>
+#include <sys/mman.h>
+#include <sys/timerfd.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <cinttypes>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "ffdrive/can/budget.hpp"
+#include "ffdrive/hal/socketcan.hpp"
+#include "ffdrive/sim/can_decode.hpp"
+#include "ffdrive/sim/can_session.hpp"
+#include "ffdrive/sim/can_setup.hpp"
+#include "ffdrive/sim/metrics.hpp"
+
+using namespace ffdrive;
+
+namespace {
+
+void usage(std::FILE* f) {
+  std::fprintf(
+      f,
+      "usage: ffdrive-fw --can IF [options]        run against ffdrive-plant over SocketCAN\n"
+      "       ffdrive-fw --inproc [options]        the same run in one process (in-memory bus)\n"
+      "       ffdrive-fw --merge DIR               join DIR/fw_rows.txt + DIR/plant_rows.txt\n"
+      "       ffdrive-fw --decode FILE             print a candump -l log by frame and field\n"
+      "       ffdrive-fw --bus-load                the protocol's bus-load table (markdown)\n"
+      "options:\n"
+      "  --mode M            lockstep | realtime (default lockstep)\n"
+      "  --method M          pd | gravity | complete (default complete)\n"
+      "  --points FILE       teach points CSV (default: the paper's Table 2)\n"
+      "  --path LIST         comma-separated point names (default p3,p7,p8,p5)\n"
+      "  --scalar S          float | double (default float, the M4F variant)\n"
+      "  --commands          no script: only commands from the bus (0x610) move the state\n"
+      "                      machine; needs --duration-s\n"
+      "  --duration-s T      stop after T seconds of ticks\n"
+      "  --settle-s T        script: hold before the start (default 0.3)\n"
+      "  --after-stop-s T    script: hold after the end (default 2.5)\n"
+      "  --feedback-timeout N  ticks on extrapolated feedback before the encoder read fails\n"
+      "                      (default 10)\n"
+      "  --deadline-us U     realtime: wait for the feedback at most U us after SYNC\n"
+      "                      (default 700)\n"
+      "  --seed N            --inproc: plant seed (default 1)\n"
+      "  --out DIR           results (default .): fw_rows.txt, fw_report.txt; --inproc also\n"
+      "                      plant_rows.txt, log.csv, metrics.json\n"
+      "  --quiet             no progress output\n");
+}
+
+int fail(const std::string& msg) {
+  std::fprintf(stderr, "ffdrive-fw: %s\n", msg.c_str());
+  return 2;
+}
+
+std::uint64_t now_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::uint64_t>(ts.tv_sec) * 1'000'000'000ull +
+         static_cast<std::uint64_t>(ts.tv_nsec);
+}
+
+// Stage timers in real time: nanoseconds of the monotonic clock (the budget is 500 µs).
+struct NsCycles {
+  std::uint32_t cycle_count() { return static_cast<std::uint32_t>(now_ns()); }
+};
+
+struct Options {
+  std::string can_if;
+  bool inproc = false, realtime = false, commands = false, quiet = false;
+  std::string merge_dir, decode_file;
+  bool bus_load = false;
+  control::Method method = control::Method::kComplete;
+  std::string points_file, path_list;
+  bool use_float = true;
+  double duration_s = 0.0, settle_s = 0.3, after_stop_s = 2.5;
+  std::uint64_t feedback_timeout = 10, deadline_us = 700, seed = 1;
+  std::string out = ".";
+};
+
+int parse(int argc, char** argv, Options& o) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&](const char* name) -> const char* {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "ffdrive-fw: %s needs a value\n", name);
+        std::exit(2);
+      }
+      return argv[++i];
+    };
+    auto number = [&](const char* name, double lo, double hi) {
+      double v = 0.0;
+      const char* s = value(name);
+      if (!sim::parse_number(s, v) || v < lo || v > hi) {
+        std::fprintf(stderr, "ffdrive-fw: %s must be a number from %g to %g, got '%s'\n", name, lo,
+                     hi, s);
+        std::exit(2);
+      }
+      return v;
+    };
+    if (a == "--can") {
+      o.can_if = value("--can");
+    } else if (a == "--inproc") {
+      o.inproc = true;
+    } else if (a == "--merge") {
+      o.merge_dir = value("--merge");
+    } else if (a == "--decode") {
+      o.decode_file = value("--decode");
+    } else if (a == "--bus-load") {
+      o.bus_load = true;
+    } else if (a == "--mode") {
+      const std::string m = value("--mode");
+      if (m == "lockstep")
+        o.realtime = false;
+      else if (m == "realtime")
+        o.realtime = true;
+      else
+        return fail("--mode must be lockstep or realtime, got '" + m + "'");
+    } else if (a == "--method") {
+      const std::string m = value("--method");
+      if (!sim::parse_method(m, o.method))
+        return fail("--method must be pd, gravity or complete, got '" + m + "'");
+    } else if (a == "--points") {
+      o.points_file = value("--points");
+    } else if (a == "--path") {
+      o.path_list = value("--path");
+    } else if (a == "--scalar") {
+      const std::string s = value("--scalar");
+      if (s != "float" && s != "double")
+        return fail("--scalar must be float or double, got '" + s + "'");
+      o.use_float = s == "float";
+    } else if (a == "--commands") {
+      o.commands = true;
+    } else if (a == "--duration-s") {
+      o.duration_s = number("--duration-s", 0.001, 3600.0);
+    } else if (a == "--settle-s") {
+      o.settle_s = number("--settle-s", 0.0, 60.0);
+    } else if (a == "--after-stop-s") {
+      o.after_stop_s = number("--after-stop-s", 0.0, 60.0);
+    } else if (a == "--feedback-timeout") {
+      o.feedback_timeout = static_cast<std::uint64_t>(number("--feedback-timeout", 0, 1000));
+    } else if (a == "--deadline-us") {
+      o.deadline_us = static_cast<std::uint64_t>(number("--deadline-us", 10, 990));
+    } else if (a == "--seed") {
+      o.seed = static_cast<std::uint64_t>(number("--seed", 0, 4e9));
+    } else if (a == "--out") {
+      o.out = value("--out");
+    } else if (a == "--quiet") {
+      o.quiet = true;
+    } else if (a == "-h" || a == "--help") {
+      usage(stdout);
+      std::exit(0);
+    } else {
+      usage(stderr);
+      return fail("unknown option '" + a + "'");
+    }
+  }
+  const int modes = (o.can_if.empty() ? 0 : 1) + (o.inproc ? 1 : 0) +
+                    (o.merge_dir.empty() ? 0 : 1) + (o.decode_file.empty() ? 0 : 1) +
+                    (o.bus_load ? 1 : 0);
+  if (modes == 0) {
+    usage(stderr);
+    return fail("give one of --can IF, --inproc, --merge DIR, --decode FILE, --bus-load");
+  }
+  if (modes > 1)
+    return fail("--can, --inproc, --merge, --decode and --bus-load exclude each other");
+  if (o.commands && o.duration_s <= 0.0)
+    return fail("--commands needs --duration-s (the run has no script to end it)");
+  if (o.inproc && o.realtime)
+    return fail("--inproc runs in lockstep only");
+  return 0;
+}
+
+int print_bus_load() {
+  struct Row {
+    const char* name;
+    const can::LoadItem* items;
+    std::size_t n;
+    bool fd_only;
+  };
+  const Row rows[] = {
+      {"ffdrive mapping (six-axis device, CAN FD)", can::kChosenMapping.data(),
+       can::kChosenMapping.size(), true},
+      {"six single-axis drives, classic 8-byte PDOs", can::kPerAxisClassic.data(),
+       can::kPerAxisClassic.size(), false},
+      {"six single-axis drives, CAN FD PDOs", can::kPerAxisFd.data(), can::kPerAxisFd.size(), true},
+      {"spec 8 minimum (4 B positions, 2 B torques), classic", can::kSpecMinimalClassic.data(),
+       can::kSpecMinimalClassic.size(), false},
+  };
+  std::printf("| mapping | frames/s | classic CAN 1 Mbit/s | CAN FD 1/5 Mbit/s |\n");
+  std::printf("|---|---|---|---|\n");
+  for (const Row& r : rows) {
+    double fps = 0.0;
+    for (std::size_t i = 0; i < r.n; ++i)
+      fps += r.items[i].rate_Hz;
+    char classic[64];
+    if (r.fd_only) {
+      std::snprintf(classic, sizeof classic, "n/a (needs CAN FD frames)");
+    } else {
+      std::snprintf(classic, sizeof classic, "%.1f %%",
+                    100.0 * can::bus_load(r.items, r.n, can::kClassic1M));
+    }
+    // On CAN FD the classic frames stay classic; FD frames switch bit rate.
+    std::printf("| %s | %.0f | %s | %.1f %% |\n", r.name, fps, classic,
+                100.0 * can::bus_load(r.items, r.n, can::kFd1M5M));
+  }
+  std::printf(
+      "\nper frame (worst-case stuffing):\n\n| frame | bytes | format | us at 1/5 Mbit/s |\n"
+      "|---|---|---|---|\n");
+  for (const auto& m : can::kChosenMapping) {
+    std::printf("| %s | %u | %s | %.1f |\n", m.name, m.payload_bytes, m.fd ? "FD+BRS" : "classic",
+                1e6 * can::item_time_s(m, can::kFd1M5M));
+  }
+  return 0;
+}
+
+int merge(const std::string& dir, bool quiet) {
+  sim::Log fw, plant, log;
+  std::string err;
+  if (!sim::read_rows_exact(dir + "/fw_rows.txt", fw, sim::RowHalf::kController, err) ||
+      !sim::read_rows_exact(dir + "/plant_rows.txt", plant, sim::RowHalf::kPlant, err) ||
+      !sim::merge_rows(fw, plant, log, err)) {
+    return fail(err);
+  }
+  if (!sim::write_results(dir, log, err))
+    return fail(err);
+  if (!quiet)
+    std::printf("ffdrive-fw: merged %zu rows into %s/log.csv, %s/metrics.json\n", log.size(),
+                dir.c_str(), dir.c_str());
+  return 0;
+}
+
+template <typename S>
+struct Run {
+  const Options& o;
+  std::vector<JointVec<double>> q_points;
+  sim::SessionConfig sc;
+
+  int over_socketcan() {
+    hal::SocketCanPort port(o.can_if.c_str());
+    if (!port.open()) {
+      return fail("cannot open CAN interface '" + o.can_if +
+                  "': " + std::strerror(port.last_errno()) +
+                  " (is it there and up, with mtu 72 for CAN FD? see docs/hil.md)");
+    }
+    sim::FirmwareSession<S> session(port, robot::nominal(), q_points, sc, q_points.front());
+    // Wait for the drive (its heartbeat) so that no SYNC goes out before it listens.
+    if (!wait_for_drive(port, session))
+      return fail("no heartbeat from the drive (node 1) within 60 s: is ffdrive-plant running?");
+
+    std::string rt_note = "lockstep";
+    double rtt_sum_us = 0.0, rtt_max_us = 0.0, period_max_us = 0.0;
+    std::uint64_t rtt_n = 0, misses = 0;
+    if (o.realtime) {
+      rt_note = setup_realtime();
+      const int tfd = timerfd_create(CLOCK_MONOTONIC, TFD_CLOEXEC);
+      if (tfd < 0)
+        return fail(std::string("timerfd_create: ") + std::strerror(errno));
+      itimerspec its{};
+      its.it_interval.tv_nsec = 1'000'000;
+      its.it_value.tv_nsec = 1'000'000;
+      timerfd_settime(tfd, 0, &its, nullptr);
+      NsCycles cycles;
+      std::uint64_t last_wake = 0;
+      while (!session.done()) {
+        std::uint64_t expirations = 0;
+        if (read(tfd, &expirations, sizeof expirations) != sizeof expirations)
+          continue;
+        const std::uint64_t wake = now_ns();
+        if (last_wake != 0) {
+          const double period_us = static_cast<double>(wake - last_wake) * 1e-3;
+          if (period_us > period_max_us)
+            period_max_us = period_us;
+        }
+        last_wake = wake;
+        if (expirations > 1) {
+          misses += expirations - 1;
+          session.add_deadline_misses(static_cast<std::uint32_t>(expirations - 1));
+        }
+        session.begin_tick();
+        const std::uint64_t sync_ns = now_ns();
+        const std::uint64_t deadline = sync_ns + o.deadline_us * 1000u;
+        session.drain();
+        while (!session.feedback_ready()) {
+          const std::uint64_t t = now_ns();
+          if (t >= deadline || !wait_readable(port, deadline - t))
+            break;
+          session.drain();
+        }
+        if (session.feedback_ready()) {
+          const double rtt = static_cast<double>(now_ns() - sync_ns) * 1e-3;
+          rtt_sum_us += rtt;
+          rtt_max_us = rtt > rtt_max_us ? rtt : rtt_max_us;
+          ++rtt_n;
+        }
+        session.finish_tick(cycles);
+        if (session.tick() % 100u == 0u || port.status() != hal::CanStatus::kOk)
+          port.service();
+        progress(session);
+      }
+      close(tfd);
+    } else {
+      sim::LockstepCycles cycles;
+      while (!session.done()) {
+        session.begin_tick();
+        const std::uint64_t sync_ns = now_ns();
+        const std::uint64_t deadline = sync_ns + 5'000'000'000ull;
+        session.drain();
+        while (!session.feedback_ready()) {
+          const std::uint64_t t = now_ns();
+          if (t >= deadline) {
+            session.send_stop();
+            return fail("lockstep: no feedback from the drive for 5 s at tick " +
+                        std::to_string(session.tick()));
+          }
+          wait_readable(port, deadline - t);
+          session.drain();
+          if (port.status() != hal::CanStatus::kOk)
+            port.service();
+        }
+        const double rtt = static_cast<double>(now_ns() - sync_ns) * 1e-3;
+        rtt_sum_us += rtt;
+        rtt_max_us = rtt > rtt_max_us ? rtt : rtt_max_us;
+        ++rtt_n;
+        cycles.cycles += 1000;
+        session.finish_tick(cycles);
+        progress(session);
+      }
+    }
+    session.send_stop();
+    if (!o.quiet)
+      std::fprintf(stderr, "\n");
+    std::string err;
+    if (!sim::write_rows_exact(o.out + "/fw_rows.txt", session.rows(), sim::RowHalf::kController))
+      return fail("cannot write " + o.out + "/fw_rows.txt");
+    const std::string report = sim::session_report(
+        session.stats(), session.controller().status().state, session.controller().status().faults,
+        session.completed(), session.failure(), o.realtime ? "realtime" : "lockstep", rt_note,
+        misses, rtt_n ? rtt_sum_us / static_cast<double>(rtt_n) : 0.0, rtt_max_us, period_max_us,
+        port.stats());
+    std::fputs(report.c_str(), stdout);
+    if (!sim::write_text(o.out + "/fw_report.txt", report))
+      return fail("cannot write " + o.out + "/fw_report.txt");
+    return session.failed() ? 1 : 0;
+  }
+
+  bool wait_for_drive(hal::SocketCanPort& port, sim::FirmwareSession<S>& session) {
+    const std::uint64_t end = now_ns() + 60'000'000'000ull;
+    hal::CanFrame h;
+    while (now_ns() < end) {
+      wait_readable(port, 100'000'000ull);
+      while (port.receive(h) == hal::CanStatus::kOk) {
+        if (h.id == can::heartbeat_id(can::kDriveNode))
+          return true;
+        session.handle(sim::from_hal(h));
+      }
+    }
+    return false;
+  }
+
+  static bool wait_readable(hal::SocketCanPort& port, std::uint64_t timeout_ns) {
+    if (port.fd() < 0)
+      return false;
+    pollfd p{port.fd(), POLLIN, 0};
+    timespec ts{};
+    ts.tv_sec = static_cast<time_t>(timeout_ns / 1'000'000'000ull);
+    ts.tv_nsec = static_cast<long>(timeout_ns % 1'000'000'000ull);
+    return ppoll(&p, 1, &ts, nullptr) > 0;
+  }
+
+  static std::string setup_realtime() {
+    std::string note;
+    sched_param sp{};
+    sp.sched_priority = 50;
+    if (sched_setscheduler(0, SCHED_FIFO, &sp) == 0)
+      note = "SCHED_FIFO 50";
+    else
+      note = std::string("SCHED_OTHER (SCHED_FIFO refused: ") + std::strerror(errno) + ")";
+    if (mlockall(MCL_CURRENT | MCL_FUTURE) == 0)
+      note += ", memory locked";
+    return note;
+  }
+
+  void progress(const sim::FirmwareSession<S>& s) {
+    if (!o.quiet && s.tick() % 500u == 0u)
+      std::fprintf(stderr, "\r  tick %6u  %-9s", s.tick(),
+                   control::to_string(s.controller().state()));
+  }
+
+  int inproc() {
+    sim::BusRunConfig cfg;
+    cfg.session = sc;
+    cfg.use_float = o.use_float;
+    cfg.seed = o.seed;
+    const sim::BusRunResult r = sim::run_over_memory_bus(q_points, cfg);
+    if (!sim::write_rows_exact(o.out + "/fw_rows.txt", r.controller_rows,
+                               sim::RowHalf::kController) ||
+        !sim::write_rows_exact(o.out + "/plant_rows.txt", r.plant_rows, sim::RowHalf::kPlant)) {
+      return fail("cannot write the row files into " + o.out);
+    }
+    std::string err;
+    if (!r.log.empty() && !sim::write_results(o.out, r.log, err))
+      return fail(err);
+    std::printf("inproc_ok=%d\ncompleted=%d\nticks=%zu\nmessage=%s\nrejected=%u\n", r.ok ? 1 : 0,
+                r.completed ? 1 : 0, r.log.size(), r.message.c_str(), r.session.rejects.total);
+    return r.ok ? 0 : 1;
+  }
+};
+
+template <typename S>
+int run_main(const Options& o, std::vector<JointVec<double>> q_points) {
+  Run<S> run{o, std::move(q_points), {}};
+  run.sc.method = o.method;
+  run.sc.scripted = !o.commands;
+  run.sc.settle_s = o.settle_s;
+  run.sc.after_stop_s = o.after_stop_s;
+  run.sc.feedback_timeout_ticks = static_cast<std::uint32_t>(o.feedback_timeout);
+  run.sc.max_ticks =
+      o.duration_s > 0.0 ? static_cast<std::uint32_t>(o.duration_s / kTick_s + 0.5) : 0u;
+  return o.inproc ? run.inproc() : run.over_socketcan();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options o;
+  if (const int r = parse(argc, argv, o); r != 0)
+    return r;
+  if (o.bus_load)
+    return print_bus_load();
+  if (!o.decode_file.empty()) {
+    std::string err;
+    if (!sim::decode_candump_file(o.decode_file, stdout, err))
+      return fail(err);
+    return 0;
+  }
+  if (!o.merge_dir.empty())
+    return merge(o.merge_dir, o.quiet);
+
+  std::error_code ec;
+  std::filesystem::create_directories(o.out, ec);
+  if (ec)
+    return fail("cannot create --out '" + o.out + "': " + ec.message());
+  std::vector<JointVec<double>> q_points;
+  std::string err;
+  if (!sim::plan_for_run(o.points_file, o.path_list, q_points, err))
+    return fail(err);
+  if (!o.quiet)
+    std::fprintf(stderr, "ffdrive-fw: %zu points planned (%.3f s)\n", q_points.size(),
+                 static_cast<double>(q_points.size()) * kTick_s);
+  return o.use_float ? run_main<float>(o, std::move(q_points))
+                     : run_main<double>(o, std::move(q_points));
+}

@@ -1,0 +1,196 @@
+// ffdrive-plant: the Simbody arm as the six-axis CiA 402 drive (node 1) on a CAN interface
+// (docs/hil.md, docs/protocol.md). Placed at the first point of the planned path, it answers
+// each SYNC with the encoder feedback and applies each command's torque (target + offset);
+// its time is the SYNC count. Ends on NMT stop and writes its half of the per-tick rows.
+#include <errno.h>
+#include <poll.h>
+#include <time.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "ffdrive/hal/socketcan.hpp"
+#include "ffdrive/sim/can_nodes.hpp"
+#include "ffdrive/sim/can_setup.hpp"
+#include "ffdrive/sim/plant.hpp"
+#include "ffdrive/sim/rigid_plant.hpp"
+
+using namespace ffdrive;
+
+namespace {
+
+void usage(std::FILE* f) {
+  std::fprintf(f,
+               "usage: ffdrive-plant --can IF [options]\n"
+               "  --points FILE          teach points CSV (default: the paper's Table 2)\n"
+               "  --path LIST            the firmware's path: the arm starts at its first point\n"
+               "                         (default p3,p7,p8,p5)\n"
+               "  --seed N               parameter perturbation and sensor noise (default 1)\n"
+               "  --payload-kg KG        true payload (default 3)\n"
+               "  --rigid                the rigid forward-dynamics plant instead of Simbody\n"
+               "  --command-timeout N    SYNCs without a command before torque off (default 10)\n"
+               "  --idle-timeout-s T     give up after T s without a frame (default 60)\n"
+               "  --out DIR              plant_rows.txt, plant_report.txt (default .)\n");
+}
+
+int fail(const std::string& msg) {
+  std::fprintf(stderr, "ffdrive-plant: %s\n", msg.c_str());
+  return 2;
+}
+
+double now_s() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string can_if, points_file, path_list, out = ".";
+  double seed = 1.0, payload_kg = 3.0, command_timeout = 10.0, idle_timeout_s = 60.0;
+  bool rigid = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&](const char* name) -> const char* {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "ffdrive-plant: %s needs a value\n", name);
+        std::exit(2);
+      }
+      return argv[++i];
+    };
+    auto number = [&](const char* name, double lo, double hi, double& v) {
+      const char* s = value(name);
+      if (!sim::parse_number(s, v) || v < lo || v > hi) {
+        std::fprintf(stderr, "ffdrive-plant: %s must be a number from %g to %g, got '%s'\n", name,
+                     lo, hi, s);
+        std::exit(2);
+      }
+    };
+    if (a == "--can")
+      can_if = value("--can");
+    else if (a == "--points")
+      points_file = value("--points");
+    else if (a == "--path")
+      path_list = value("--path");
+    else if (a == "--seed")
+      number("--seed", 0, 4e9, seed);
+    else if (a == "--payload-kg")
+      number("--payload-kg", 0, 10, payload_kg);
+    else if (a == "--rigid")
+      rigid = true;
+    else if (a == "--command-timeout")
+      number("--command-timeout", 1, 1000, command_timeout);
+    else if (a == "--idle-timeout-s")
+      number("--idle-timeout-s", 0.1, 3600, idle_timeout_s);
+    else if (a == "--out")
+      out = value("--out");
+    else if (a == "-h" || a == "--help") {
+      usage(stdout);
+      return 0;
+    } else {
+      usage(stderr);
+      return fail("unknown option '" + a + "'");
+    }
+  }
+  if (can_if.empty()) {
+    usage(stderr);
+    return fail("--can IF is required (e.g. --can vcan0)");
+  }
+  std::error_code ec;
+  std::filesystem::create_directories(out, ec);
+  if (ec)
+    return fail("cannot create --out '" + out + "': " + ec.message());
+
+  std::vector<JointVec<double>> q_points;
+  std::string err;
+  if (!sim::plan_for_run(points_file, path_list, q_points, err))
+    return fail(err);
+
+  hal::SocketCanPort port(can_if.c_str());
+  if (!port.open()) {
+    return fail("cannot open CAN interface '" + can_if + "': " + std::strerror(port.last_errno()) +
+                " (is it there and up, with mtu 72 for CAN FD? see docs/hil.md)");
+  }
+
+  const robot::Description& desc = robot::nominal();
+  sim::PlantConfig pc;
+  pc.seed = static_cast<std::uint64_t>(seed);
+  pc.payload_kg = payload_kg;
+  std::unique_ptr<sim::Plant> simbody;
+  std::unique_ptr<sim::RigidPlant> rigid_plant;
+  std::unique_ptr<sim::DrivePlant> plant;
+  if (rigid) {
+    rigid_plant = std::make_unique<sim::RigidPlant>(desc);
+    rigid_plant->reset(q_points.front());
+    plant = std::make_unique<sim::RigidDrivePlant>(*rigid_plant, desc);
+  } else {
+    simbody = std::make_unique<sim::Plant>(pc, desc);
+    simbody->reset(q_points.front());
+    plant = std::make_unique<sim::SimbodyDrivePlant>(*simbody);
+  }
+  sim::DriveNodeConfig dc;
+  dc.command_timeout_syncs = static_cast<std::uint32_t>(command_timeout);
+  sim::DriveNode drive(port, *plant, dc);  // sends the boot-up heartbeat
+  std::fprintf(stderr, "ffdrive-plant: node 1 on %s, %s plant at the path's first point\n",
+               can_if.c_str(), rigid ? "rigid" : "Simbody");
+
+  double last_frame_s = now_s(), last_hb_s = 0.0;
+  bool timed_out = false;
+  while (!drive.stop_requested()) {
+    pollfd p{port.fd(), POLLIN, 0};
+    const int r = port.fd() >= 0 ? poll(&p, 1, 100) : (poll(nullptr, 0, 100), 0);
+    const double t = now_s();
+    if (r > 0 && drive.service() > 0)
+      last_frame_s = t;
+    if (port.status() != hal::CanStatus::kOk)
+      port.service();  // reopen when the interface is back
+    // Until the first SYNC, announce the node every 100 ms (the firmware waits for it).
+    if (drive.stats().syncs == 0 && t - last_hb_s > 0.1) {
+      can::Frame f;
+      if (can::encode(can::kDriveNode, can::Heartbeat{can::kHbPreOperational}, f) ==
+          can::Reject::kNone)
+        port.send(sim::to_hal(f));
+      last_hb_s = t;
+    }
+    if (t - last_frame_s > idle_timeout_s) {
+      timed_out = true;
+      break;
+    }
+  }
+
+  if (!sim::write_rows_exact(out + "/plant_rows.txt", drive.rows(), sim::RowHalf::kPlant))
+    return fail("cannot write " + out + "/plant_rows.txt");
+  const sim::DriveNodeStats& s = drive.stats();
+  std::string report;
+  char buf[160];
+  auto kv = [&](const char* k, unsigned long long v) {
+    std::snprintf(buf, sizeof buf, "%s=%llu\n", k, v);
+    report += buf;
+  };
+  kv("syncs", s.syncs);
+  kv("sync_gaps", s.sync_gaps);
+  kv("commands", s.commands);
+  kv("stale_commands", s.stale_commands);
+  kv("held_ticks", s.held_ticks);
+  kv("timeouts", s.timeouts);
+  kv("commands_lost", s.command_seq.lost);
+  kv("rejected", s.rejects.total);
+  kv("ignored", s.ignored);
+  kv("send_failures", s.send_failures);
+  kv("port_buffer_full", port.stats().buffer_full);
+  kv("port_error_frames", port.stats().error_frames);
+  kv("drive_fault", drive.fault() ? 1 : 0);
+  kv("idle_timeout", timed_out ? 1 : 0);
+  std::fputs(report.c_str(), stdout);
+  if (!sim::write_text(out + "/plant_report.txt", report))
+    return fail("cannot write " + out + "/plant_report.txt");
+  if (timed_out)
+    return fail("no frame for " + std::to_string(idle_timeout_s) + " s: is ffdrive-fw running?");
+  return 0;
+}

@@ -1,0 +1,33 @@
+#pragma once
+// Shared plumbing of the two CAN programs (host only): the plan both start from, option parsing,
+// results and the end-of-run report (key=value lines, read by the hil tests).
+
+#include <string>
+#include <vector>
+
+#include "ffdrive/control/config.hpp"
+#include "ffdrive/hal/socketcan.hpp"
+#include "ffdrive/sim/can_session.hpp"
+#include "ffdrive/sim/log.hpp"
+
+namespace ffdrive::sim {
+
+// Plans `path_list` ("" = the gate path p3,p7,p8,p5) over `points_file` ("" = Table 2). Both
+// programs call it: the plant is placed at the first point, the firmware runs the points.
+bool plan_for_run(const std::string& points_file, const std::string& path_list,
+                  std::vector<JointVec<double>>& q_points, std::string& error);
+
+bool parse_number(const char* s, double& out);  // finite, whole string
+bool parse_method(const std::string& s, control::Method& out);
+
+// DIR/log.csv and DIR/metrics.json (method "can") from a merged log.
+bool write_results(const std::string& dir, const Log& log, std::string& error);
+bool write_text(const std::string& path, const std::string& text);
+
+std::string session_report(const SessionStats& s, control::State state, std::uint32_t faults,
+                           bool completed, const std::string& failure, const char* mode,
+                           const std::string& realtime_note, std::uint64_t deadline_misses,
+                           double rtt_mean_us, double rtt_max_us, double period_max_us,
+                           const hal::SocketCanStats& port);
+
+}  // namespace ffdrive::sim
