@@ -131,6 +131,7 @@ MethodMetrics compute_metrics(const Log& log, const MetricsConfig& config) {
   MethodMetrics m;
   m.response_lag_ms.fill(kNaN);
   m.tool_jitter_after_stop_g.fill(kNaN);
+  m.tool_jitter_peak_after_stop_s.fill(kNaN);
   const std::size_t n = log.size();
   if (n < 2) {
     return m;
@@ -215,7 +216,10 @@ MethodMetrics compute_metrics(const Log& log, const MetricsConfig& config) {
     std::array<double, 3> peak{};
     for (std::size_t i = stop + 1; i <= after_end; ++i) {
       for (std::size_t k = 0; k < 3; ++k) {
-        peak[k] = std::max(peak[k], std::abs(tool[i][k]));
+        if (std::abs(tool[i][k]) > peak[k]) {
+          peak[k] = std::abs(tool[i][k]);
+          m.tool_jitter_peak_after_stop_s[k] = log[i].time_s - m.stop_s;
+        }
       }
       const JointVec<double> e = log[i].q_ref_rad - log[i].q_meas_rad;
       for (std::size_t j = 0; j < kNumJoints; ++j) {
@@ -245,6 +249,16 @@ MethodMetrics compute_metrics(const Log& log, const MetricsConfig& config) {
     var += (base[i] - mean) * (base[i] - mean);
   }
   m.base_vibration = {peak, sum_abs / nb, var / nb};
+
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    double acc = 0.0;
+    for (std::size_t i = start; i <= after_end; ++i) {
+      const double rate = (log[i].tau_command_Nm(ix(j)) - log[i - 1].tau_command_Nm(ix(j))) /
+                          (log[i].time_s - log[i - 1].time_s);
+      acc += rate * rate;
+    }
+    m.command_rate_rms_Nm_s[j] = std::sqrt(acc / nb);
+  }
 
   // Saturation and faults over the whole log.
   std::uint16_t prev_fault = 0;
@@ -304,6 +318,12 @@ void method_json(std::string& s, const MethodMetrics& m) {
   num(s, m.tool_jitter_after_stop_g[1]);
   s += ", \"z\": ";
   num(s, m.tool_jitter_after_stop_g[2]);
+  s += "},\n      \"tool_jitter_peak_after_stop_s\": {\"x\": ";
+  num(s, m.tool_jitter_peak_after_stop_s[0]);
+  s += ", \"y\": ";
+  num(s, m.tool_jitter_peak_after_stop_s[1]);
+  s += ", \"z\": ";
+  num(s, m.tool_jitter_peak_after_stop_s[2]);
   s += "},\n      \"base_vibration\": {\"max\": ";
   num(s, m.base_vibration.max);
   s += ", \"mean\": ";
@@ -316,6 +336,8 @@ void method_json(std::string& s, const MethodMetrics& m) {
   s += ",\n      \"saturated_ticks_per_joint\": ";
   arr(s, m.saturated_ticks_per_joint);
   s += ",\n      \"faults\": " + std::to_string(m.faults);
+  s += ",\n      \"command_rate_rms_Nm_s\": ";
+  arr(s, m.command_rate_rms_Nm_s);
   s += ",\n      \"torque_rms_Nm\": {\"pd\": ";
   arr(s, m.torque_rms_Nm.pd);
   s += ", \"gravity\": ";

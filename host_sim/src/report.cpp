@@ -243,6 +243,62 @@ void section_why(std::string& r, const ReportInput& in, const std::vector<Check>
         r += fmt("- `complete` does not start sooner here (difference %.2f ms).\n", lag_gain);
       }
     }
+    // Where the after-stop peaks are: the arm's own deceleration just after the reference
+    // stopped (it lags), or a later ringing.
+    double latest = 0.0;
+    std::string when;
+    for (std::size_t k = 0; k < 3; ++k) {
+      latest = std::max(latest, std::max(gr->tool_jitter_peak_after_stop_s[k],
+                                         co->tool_jitter_peak_after_stop_s[k]));
+      when += fmt("%s%c %s / %s ms", k ? ", " : "", "xyz"[k],
+                  num(1e3 * gr->tool_jitter_peak_after_stop_s[k], "%.0f").c_str(),
+                  num(1e3 * co->tool_jitter_peak_after_stop_s[k], "%.0f").c_str());
+    }
+    if (std::isfinite(latest)) {
+      r += "- Tool peaks after the stop occur at (gravity / complete) " + when +
+           (latest <= 0.06 ? std::string(" after it: all within the first 60 ms, consistent with "
+                                         "the arm still decelerating behind the reference (its "
+                                         "response lag) and the first swing of the gear and "
+                                         "mount modes, seen through the 50 Hz low-pass; nothing "
+                                         "later in the window is larger.\n")
+                           : std::string(" after it.\n"));
+    }
+    // Joints failing the 40 % check, with their saturation.
+    std::string fails;
+    for (std::size_t j = 0; j < 3; ++j) {
+      const double ratio = co->max_abs_error_rad[j] / gr->max_abs_error_rad[j];
+      if (!(ratio <= 0.40)) {
+        fails += fmt("%sJ%zu at %s (saturated %zu ticks under `complete`, %zu under `gravity`)",
+                     fails.empty() ? "" : "; ", j + 1, num(100.0 * ratio, "%.0f %%").c_str(),
+                     co->saturated_ticks_per_joint[j], gr->saturated_ticks_per_joint[j]);
+      }
+    }
+    if (!fails.empty()) {
+      r += "- The 40 % error target is missed on " + fails +
+           ". *(possible)* Where the joint saturates the feedforward is cut off exactly when it "
+           "matters; elsewhere the feedforward's model error (tolerances below, rigid model of an "
+           "elastic arm) bounds what it can remove.\n";
+    }
+    const double base_change = rel_change(co->base_vibration.max, gr->base_vibration.max);
+    if (std::isfinite(base_change) && base_change > -0.5) {
+      double rate_co = 0.0;
+      double rate_gr = 0.0;
+      for (std::size_t j = 0; j < 3; ++j) {
+        rate_co += co->command_rate_rms_Nm_s[j] / 3.0;
+        rate_gr += gr->command_rate_rms_Nm_s[j] / 3.0;
+      }
+      r +=
+          fmt("- Base HF vibration max changes by %s, not −52 %%. The command's RMS rate of "
+              "change on J1–J3 is %.0f N·m/s under `complete` vs %.0f under `gravity`",
+              pct(base_change).c_str(), rate_co, rate_gr);
+      r += rate_co > rate_gr
+               ? ": the command changes faster under `complete`. *(possible)* It applies the "
+                 "inertial torque up front, so the arm accelerates sooner and harder and the "
+                 "mount feels a sharper reaction; the paper's drives and mount are not "
+                 "described, so their balance may differ.\n"
+               : ". *(possible)* The mount responds to the reaction of the motion itself, which "
+                 "is nearly the same under both methods.\n";
+    }
     bool jitter_small = true;
     for (std::size_t k = 0; k < 3; ++k) {
       jitter_small = jitter_small && std::isfinite(gr->tool_jitter_after_stop_g[k]) &&

@@ -91,12 +91,14 @@ TEST(MetricsSynthetic, TorqueTermsRmsOverTheMotion) {
     log[i].tau_gravity_Nm(1) = 2.0;                                // constant
     log[i].tau_friction_Nm(3) = (i % 2 == 0) ? 1.5 : -1.5;         // square wave
     log[i].tau_command_Nm(1) = (i < 101 || i > 600) ? 50.0 : 3.0;  // large outside the motion
+    log[i].tau_command_Nm(0) = 1000.0 * log[i].time_s;             // a 1000 N·m/s ramp
   }
   const MethodMetrics m = compute_metrics(log);
   EXPECT_NEAR(m.torque_rms_Nm.gravity[1], 2.0, 1e-12);
   EXPECT_NEAR(m.torque_rms_Nm.friction[3], 1.5, 1e-12);
   EXPECT_NEAR(m.torque_rms_Nm.command[1], 3.0, 1e-12);  // rows 101..600 only
   EXPECT_NEAR(m.torque_rms_Nm.pd[0], 0.0, 1e-15);
+  EXPECT_NEAR(m.command_rate_rms_Nm_s[0], 1000.0, 1e-6);
   EXPECT_NE(metrics_json({{"gravity", m}}).find("\"torque_rms_Nm\": {\"pd\": ["),
             std::string::npos);
 }
@@ -108,7 +110,7 @@ TEST(MetricsSynthetic, ToolJitterIsThePeakOfTheGravityRemovedAccelerationAfterSt
   for (auto& r : log) {
     if (r.time_s > 0.6) {
       const double t = r.time_s - 0.6;
-      r.tool_accel_m_s2(0) += amp_x * std::sin(2.0 * kPi * 5.0 * t);
+      r.tool_accel_m_s2(0) += amp_x * std::exp(-t / 0.5) * std::sin(2.0 * kPi * 5.0 * t);
       r.tool_accel_m_s2(1) += amp_y * std::sin(2.0 * kPi * 3.0 * t);
     } else if (r.time_s < 0.4) {
       r.tool_accel_m_s2(0) += 3.0 * kStandardGravity_m_s2;  // large, but long before the stop
@@ -116,7 +118,9 @@ TEST(MetricsSynthetic, ToolJitterIsThePeakOfTheGravityRemovedAccelerationAfterSt
   }
   const MethodMetrics m = compute_metrics(log);
   // The 2nd-order Butterworth passes 3-5 Hz with |H| > 0.9999 at 50 Hz cutoff.
-  EXPECT_NEAR(m.tool_jitter_after_stop_g[0], 0.5, 0.01);
+  // Decaying 5 Hz sine: the first crest (t ≈ 50 ms) is the largest, 0.5·e^-0.1 g.
+  EXPECT_NEAR(m.tool_jitter_after_stop_g[0], 0.5 * std::exp(-0.1), 0.01);
+  EXPECT_NEAR(m.tool_jitter_peak_after_stop_s[0], 0.05, 0.008);  // + the filter's delay
   EXPECT_NEAR(m.tool_jitter_after_stop_g[1], 0.2, 0.01);
   EXPECT_NEAR(m.tool_jitter_after_stop_g[2], 0.0, 1e-9);  // gravity removed exactly
 }

@@ -45,6 +45,7 @@ struct MethodMetrics {
   std::array<double, kNumJoints> response_lag_ms{};  // level-crossing lag at the start (NaN: none)
   std::array<double, kNumJoints> max_abs_error_after_stop_rad{};  // joint vibration after stop
   std::array<double, 3> tool_jitter_after_stop_g{};  // peak |low-passed linear accel| after stop
+  std::array<double, 3> tool_jitter_peak_after_stop_s{};  // when that peak occurred
   BaseVibration base_vibration;     // high-passed base accel, from start to stop + after_stop_s
   std::size_t saturated_ticks = 0;  // ticks with at least one joint's current loop saturated
   std::array<std::size_t, kNumJoints> saturated_ticks_per_joint{};
@@ -54,6 +55,9 @@ struct MethodMetrics {
   double after_stop_covered_s = 0.0;  // how much of the after-stop window the log holds
   double mean_response_lag_ms = 0.0;  // mean over the joints that have one
   TorqueRms torque_rms_Nm;            // what each term contributed, start to stop
+  // RMS of the command's tick-to-tick change / T, start to the end of the after-stop window:
+  // how hard the command shakes the structure.
+  std::array<double, kNumJoints> command_rate_rms_Nm_s{};
 };
 
 MethodMetrics compute_metrics(const Log& log, const MetricsConfig& config = {});
