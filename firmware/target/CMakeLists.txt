@@ -2,7 +2,8 @@
 find_program(FFDRIVE_QEMU qemu-system-arm REQUIRED)
 
 add_library(ffdrive_board OBJECT mps2/startup.cpp)
-target_include_directories(ffdrive_board PUBLIC ${PROJECT_SOURCE_DIR}/hal/target/mps2)
+target_include_directories(ffdrive_board PUBLIC ${PROJECT_SOURCE_DIR}/hal/target/mps2
+                                                ${PROJECT_SOURCE_DIR}/hal/include)
 target_link_libraries(ffdrive_board PUBLIC ffdrive_core)
 ffdrive_strict_warnings(ffdrive_board)
 ffdrive_core_flags(ffdrive_board)
@@ -33,3 +34,39 @@ function(ffdrive_add_image name)
 endfunction()
 
 ffdrive_add_image(ffdrive_boot SOURCES boot_main.cpp)
+
+# ---- Golden-vector replay (issue 8) ----------------------------------------------------------
+# The generator is a host program: the cross build compiles it with the host compiler and runs
+# it at build time, so the vectors always match the current core and nothing large is committed.
+find_program(FFDRIVE_HOST_CXX NAMES g++ c++ NO_CMAKE_FIND_ROOT_PATH REQUIRED)
+file(GLOB_RECURSE FFDRIVE_CORE_HEADERS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/firmware/include/*.hpp)
+set(FFDRIVE_GOLDEN_GEN_SRC ${PROJECT_SOURCE_DIR}/tests/target/golden_gen.cpp)
+set(FFDRIVE_GOLDEN_GEN ${CMAKE_CURRENT_BINARY_DIR}/golden_gen)
+set(FFDRIVE_GOLDEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/golden)
+add_custom_command(
+  OUTPUT ${FFDRIVE_GOLDEN_GEN}
+  COMMAND ${FFDRIVE_HOST_CXX} -std=c++20 -O2 -DEIGEN_MAX_STATIC_ALIGN_BYTES=0 -DEIGEN_DONT_VECTORIZE
+          -I${PROJECT_SOURCE_DIR}/firmware/include -I${CMAKE_CURRENT_SOURCE_DIR}
+          -I${PROJECT_SOURCE_DIR}/host_sim/include -isystem ${FFDRIVE_EIGEN_DIR}
+          ${FFDRIVE_GOLDEN_GEN_SRC} -o ${FFDRIVE_GOLDEN_GEN}
+  DEPENDS ${FFDRIVE_GOLDEN_GEN_SRC} ${CMAKE_CURRENT_SOURCE_DIR}/replay.hpp ${FFDRIVE_CORE_HEADERS}
+          ${PROJECT_SOURCE_DIR}/host_sim/include/ffdrive/sim/rigid_plant.hpp
+  COMMENT "Golden vectors: building the generator with the host compiler"
+  VERBATIM)
+add_custom_command(
+  OUTPUT ${FFDRIVE_GOLDEN_DIR}/golden.hpp
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${FFDRIVE_GOLDEN_DIR}
+  COMMAND ${FFDRIVE_GOLDEN_GEN} ${FFDRIVE_SCALAR_VARIANT} ${FFDRIVE_GOLDEN_DIR}/golden.hpp
+  DEPENDS ${FFDRIVE_GOLDEN_GEN}
+  COMMENT "Golden vectors: recording the ${FFDRIVE_SCALAR_VARIANT} controller on the host"
+  VERBATIM)
+
+# The replay image: ISR_SysTick runs the real tick on the recorded encoder counts.
+ffdrive_add_image(ffdrive_replay SOURCES replay_main.cpp ${FFDRIVE_GOLDEN_DIR}/golden.hpp)
+target_include_directories(ffdrive_replay PRIVATE ${FFDRIVE_GOLDEN_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
+if(FFDRIVE_SCALAR_VARIANT STREQUAL "fixed")
+  target_compile_definitions(ffdrive_replay PRIVATE FFDRIVE_VARIANT_FIXED)
+endif()
+# Stack frames per function (.su next to the object); one interrupt, one core: no guard on
+# function-local statics (robot::nominal() is built in main before SysTick starts).
+target_compile_options(ffdrive_replay PRIVATE -fstack-usage -fno-threadsafe-statics)
