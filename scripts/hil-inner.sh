@@ -1,0 +1,91 @@
+#!/bin/sh
+# PID 1 inside User-Mode Linux (or a plain script on a kernel with vcan): CAN modules, vcan0
+# with CAN FD, one scenario of the two programs, the result into $HIL_OUT/result, power off.
+# Called by scripts/hil-run.sh; settings come from the file named by $HIL_ENV.
+export PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin
+export LC_ALL=C
+. "$HIL_ENV"
+log="$HIL_OUT/inner.log"
+: > "$log"
+say() { echo "hil: $*" >> "$log"; }
+
+finish() {
+  echo "$1" > "$HIL_OUT/result"
+  sync
+  if [ -z "${HIL_HOST:-}" ]; then
+    poweroff -f
+  fi
+  exit "$1"
+}
+
+if [ -z "${HIL_HOST:-}" ]; then
+  mount -t proc proc /proc
+  mount -t sysfs sysfs /sys 2>/dev/null
+  mount -t tmpfs tmpfs /dev/shm 2>/dev/null
+  ver=$(uname -r)
+  mod=/usr/lib/uml/modules/$ver/kernel
+  [ -d "$mod" ] || mod=$(ls -d /usr/lib/uml/modules/*/kernel | head -n 1)
+  for m in net/can/can.ko net/can/can-raw.ko drivers/net/can/dev/can-dev.ko drivers/net/can/vcan.ko; do
+    if ! insmod "$mod/$m" >> "$log" 2>&1; then
+      say "insmod $m failed"
+      finish 4
+    fi
+  done
+  ip link set lo up
+  ip link add dev vcan0 type vcan && ip link set vcan0 mtu 72 && ip link set up vcan0 || {
+    say "cannot create vcan0"; finish 4; }
+  ifname=vcan0
+else
+  ifname=hilvcan$$
+  ip link add dev "$ifname" type vcan && ip link set "$ifname" mtu 72 && ip link set up "$ifname" || finish 4
+fi
+say "kernel $(uname -r), $ifname up (mtu $(cat /sys/class/net/$ifname/mtu 2>/dev/null))"
+
+fw="$HIL_BIN/ffdrive-fw"
+plant="$HIL_BIN/ffdrive-plant"
+cd "$HIL_OUT" || finish 4
+rm -f candump-*.log can.log fw_rows.txt plant_rows.txt log.csv metrics.json fw_report.txt \
+  plant_report.txt client.txt decoded.txt
+
+# candump -l writes candump-<date>.log in the working directory.
+candump -l "$ifname" >> "$log" 2>&1 &
+dump=$!
+sleep 0.2
+
+case "$HIL_SCENARIO" in
+  lockstep)
+    "$plant" --can "$ifname" --out . > plant.out 2> plant.err &
+    p=$!
+    "$fw" --can "$ifname" --mode lockstep --method complete --quiet --out . > fw.out 2> fw.err
+    rc=$?
+    wait $p; prc=$?
+    ;;
+  realtime)
+    "$plant" --can "$ifname" --out . > plant.out 2> plant.err &
+    p=$!
+    "$fw" --can "$ifname" --mode realtime --method complete --after-stop-s 9 --quiet --out . \
+      > fw.out 2> fw.err
+    rc=$?
+    wait $p; prc=$?
+    ;;
+  client)
+    "$plant" --can "$ifname" --out . > plant.out 2> plant.err &
+    p=$!
+    "$fw" --can "$ifname" --mode realtime --commands --duration-s 12 --quiet --out . \
+      > fw.out 2> fw.err &
+    f=$!
+    /usr/bin/python3 "$HIL_TESTS/can_client.py" "$ifname" > client.txt 2>&1
+    crc=$?
+    wait $f; rc=$?
+    wait $p; prc=$?
+    [ $crc -eq 0 ] || rc=10
+    ;;
+esac
+sleep 0.2
+kill -INT $dump 2>/dev/null
+wait $dump 2>/dev/null
+for f in candump-*.log; do [ -f "$f" ] && mv "$f" can.log; done
+say "fw exit $rc, plant exit $prc"
+[ $rc -eq 0 ] && [ $prc -eq 0 ] || { [ $rc -eq 0 ] && rc=5; }
+if [ -n "${HIL_HOST:-}" ]; then ip link del dev "$ifname"; fi
+finish $rc
