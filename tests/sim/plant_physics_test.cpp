@@ -48,6 +48,26 @@ TEST(PlantPhysics, HoldsStillAfterResetWithinOneCountForOneSecond) {
   RecordProperty("real_time_factor", std::to_string(1.0 / wall_s));
 }
 
+TEST(PlantPhysics, AccelerometersAreQuietAfterResetWhenHolding) {
+  PlantConfig c;
+  c.sensor_noise = false;  // so that any motion shows
+  Plant plant(c);
+  plant.reset(test_pose());
+  const Vec3<double> tool0 = plant.sensors().tool_accel_m_s2;
+  const double base0 = plant.sensors().base_accel_m_s2;
+  EXPECT_NEAR(tool0.norm(), 9.81, 1e-3);  // at rest the sensor reads 1 g of specific force
+  double worst_tool = 0.0;
+  double worst_base = 0.0;
+  for (int k = 0; k < 300; ++k) {
+    plant.set_motor_torque_command(plant.holding_motor_torque_Nm());
+    plant.advance_1ms();
+    worst_tool = std::max(worst_tool, (plant.sensors().tool_accel_m_s2 - tool0).norm());
+    worst_base = std::max(worst_base, std::abs(plant.sensors().base_accel_m_s2 - base0));
+  }
+  EXPECT_LT(worst_tool, 1e-3);  // m/s², vs 0.05 m/s² sensor noise
+  EXPECT_LT(worst_base, 1e-3);
+}
+
 TEST(PlantPhysics, RotorOscillatesAtSqrtKOverJ) {
   PlantConfig c;
   c.compliant_base = false;
