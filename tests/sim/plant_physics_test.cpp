@@ -133,7 +133,7 @@ TEST(PlantPhysics, ConservesEnergyWithoutFrictionAndDamping) {
   std::cout << "energy drift " << worst << " J over 0.3 s, max joint speed " << max_speed
             << " rad/s\n";
   EXPECT_GT(max_speed, 1.0) << "the arm must really move for the test to mean something";
-  EXPECT_LT(worst, 1e-3);  // J; the arm's kinetic energy reaches several J
+  EXPECT_LT(worst, 1e-6);  // J, while the falling arm's joints reach several rad/s
 }
 
 TEST(PlantPhysics, CurrentLoopIsAFirstOrderLagWithTheConfiguredTimeConstant) {
