@@ -112,6 +112,52 @@ TEST(PlantPhysics, RotorOscillatesAtSqrtKOverJ) {
   }
 }
 
+TEST(PlantPhysics, WristRollRotorAndLinkOscillateAsATwoMassSpring) {
+  // Links 1-5 held, J6's rotor and link free: the deflection θ − q oscillates at
+  // sqrt(k (1/J_rotor + 1/J_link)), J_link the link-6 + payload inertia about its axis.
+  PlantConfig c;
+  c.perturb = false;
+  c.compliant_base = false;
+  c.friction = false;
+  c.gear_damping = false;
+  c.sensor_noise = false;
+  c.lock_link = {true, true, true, true, true, false};
+  Plant plant(c);
+  plant.reset(test_pose());
+  const auto& truth = plant.true_description();
+  const robot::LinkInertial l6 = robot::link6_with_payload(truth);
+  const double j_link = l6.inertia_com_kgm2(2, 2) +
+                        l6.mass_kg * (l6.com_m.x() * l6.com_m.x() + l6.com_m.y() * l6.com_m.y());
+  const auto& d = truth.drives[5];
+  const double expected_Hz =
+      std::sqrt(d.gear_stiffness_Nm_per_rad * (1.0 / d.armature_kgm2() + 1.0 / j_link)) / kTwoPi;
+  JointVec<double> cmd = JointVec<double>::Zero();
+  cmd(5) = 0.02;  // motor side: the pair accelerates together and the gear rings
+  plant.set_motor_torque_command(cmd);
+  std::vector<double> crossings;
+  double prev = 0.0;
+  double t_prev = 0.0;
+  // Mean deflection under the step: the gear carries the link's share of the torque.
+  const double mean_defl =
+      d.gear_ratio * 0.02 * j_link / (j_link + d.armature_kgm2()) / d.gear_stiffness_Nm_per_rad;
+  for (int k = 0; k < 200; ++k) {
+    plant.advance_1ms();
+    const auto& s = plant.sensors();
+    const double x = s.q_motor_true_rad(5) - s.q_link_true_rad(5) - mean_defl;
+    if (k > 0 && prev < 0.0 && x >= 0.0) {
+      crossings.push_back(t_prev + (s.time_s - t_prev) * (-prev) / (x - prev));
+    }
+    prev = x;
+    t_prev = s.time_s;
+  }
+  ASSERT_GE(crossings.size(), 4U);
+  const double period =
+      (crossings.back() - crossings.front()) / static_cast<double>(crossings.size() - 1);
+  std::cout << "J6 two-mass: measured " << 1.0 / period << " Hz, expected " << expected_Hz
+            << " Hz\n";
+  EXPECT_NEAR(1.0 / period, expected_Hz, 0.02 * expected_Hz);
+}
+
 TEST(PlantPhysics, ConservesEnergyWithoutFrictionAndDamping) {
   PlantConfig c;
   c.friction = false;
