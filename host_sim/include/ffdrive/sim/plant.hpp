@@ -39,10 +39,10 @@ struct BaseMount {
   double mass_kg = 8.0;                            // pedestal + J1 housing below the shoulder
   Vec3<double> com_m{0.0, 0.0, 0.08};              // in the base (mounting flange) frame
   Vec3<double> inertia_kgm2{0.05, 0.05, 0.04};     // principal, about the COM
-  double stiffness_N_per_m = 2.0e6;                // each translation (≈ 45 Hz with the arm)
-  double stiffness_Nm_per_rad = 1.0e5;             // each rotation (tilt ≈ 40 Hz with the arm)
+  double stiffness_N_per_m = 2.0e6;                // each translation (≈ 47 Hz with the arm)
+  double stiffness_Nm_per_rad = 1.0e5;             // each rotation (rocking ≈ 30 Hz with the arm)
   double damping_Ns_per_m = 700.0;                 // ≈ 5 % of critical
-  double damping_Nms_per_rad = 40.0;               // ≈ 5 % of critical
+  double damping_Nms_per_rad = 40.0;               // ≈ 4 % of critical in rocking
   Vec3<double> accel_position_m{0.0, 0.12, 0.05};  // 1-axis sensor on the pedestal
   Vec3<double> accel_axis{1.0, 0.0, 0.0};          // its sensing axis (base frame, unit)
 };
