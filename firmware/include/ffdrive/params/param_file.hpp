@@ -1,0 +1,362 @@
+#pragma once
+// The versioned dynamic-parameter file the firmware loads (docs/identification.md §5): parsed and
+// validated from a byte buffer, no heap, no exceptions. The host reads the file into a buffer
+// (sim/ident_io.hpp); the target build compiles the same bytes in through a generated header
+// (params/compiled_params.hpp) and validates them at boot with this very parser.
+//
+// Layout (little-endian, kFileSize = 720 bytes, fixed):
+//   off  size  field
+//     0     4  magic "FFDP"
+//     4     2  format_version        (kFormatVersion; the byte layout of this table)
+//     6     2  layout_version        (kLayoutVersion; meaning and order of the parameters)
+//     8     2  num_joints            (6)
+//    10     2  params_per_joint      (14, robot::kParamsPerJoint)
+//    12    24  robot_name            ASCII, NUL padded, e.g. "ffdrive-6r-500"
+//    36     4  robot_fingerprint     CRC-32 of the description's kinematics and drives
+//    40     4  flags                 bit 0: identified (else nominal/CAD); others 0
+//    44   672  params                84 IEEE-754 binary64, robot::StdParams order
+//   716     4  crc32                 CRC-32 (IEEE 802.3, reflected 0xEDB88320) of bytes 0..715
+//
+// API
+//   std::uint32_t crc32(const std::uint8_t* data, std::size_t size)
+//   std::uint32_t robot_fingerprint(const robot::Description&)
+//   RobotIdentity identity_of(const robot::Description&)  name kRobotName + fingerprint
+//   ParamError parse_param_file(data, size, expected_identity, ParamSet& out)
+//       out is written only when the result is kOk
+//   std::size_t write_param_file(const ParamSet&, std::uint8_t* buf, std::size_t capacity)
+//   const char* to_string(ParamError)                       one clear sentence per code
+//   class ParamStore: the parameters in force; load() replaces them only with a valid file
+
+#include <array>
+#include <bit>
+#include <cstddef>
+#include <cstdint>
+
+#include "ffdrive/robot/description.hpp"
+#include "ffdrive/robot/rnea.hpp"
+
+namespace ffdrive::params {
+
+inline constexpr std::uint8_t kMagic[4] = {'F', 'F', 'D', 'P'};
+inline constexpr std::uint16_t kFormatVersion = 1;
+// Layout 1: robot::StdParams, 14 per joint (XX XY XZ YY YZ ZZ MX MY MZ M IA FC FV FS).
+inline constexpr std::uint16_t kLayoutVersion = 1;
+inline constexpr std::size_t kRobotNameSize = 24;
+inline constexpr std::size_t kNumParams = static_cast<std::size_t>(robot::kNumStdParams);
+inline constexpr std::size_t kParamsOffset = 44;
+inline constexpr std::size_t kCrcOffset = kParamsOffset + 8 * kNumParams;  // 716
+inline constexpr std::size_t kFileSize = kCrcOffset + 4;                   // 720
+inline constexpr std::uint32_t kFlagIdentified = 1u;
+// The one arm this firmware is built for (robot/description.hpp).
+inline constexpr char kRobotName[] = "ffdrive-6r-500";
+static_assert(sizeof(kRobotName) <= kRobotNameSize, "robot name must fit its field");
+
+enum class ParamError : std::uint8_t {
+  kOk = 0,
+  kTruncated,            // fewer bytes than the format needs
+  kTooLong,              // more bytes than the format has
+  kBadMagic,             // not a parameter file
+  kUnsupportedFormat,    // a format version this firmware cannot read
+  kCrcMismatch,          // corrupted in storage or transfer
+  kLayoutMismatch,       // parameters of another layout version or joint/parameter count
+  kRobotNameMismatch,    // written for another robot model
+  kFingerprintMismatch,  // written for another kinematics/drive set (other DH or gears)
+  kBadName,              // robot name not NUL-terminated ASCII
+  kNonFinite,            // a NaN or infinite parameter
+  kBadFlags,             // reserved flag bits set
+  kNullBuffer,           // no data given
+};
+
+inline const char* to_string(ParamError e) {
+  switch (e) {
+    case ParamError::kOk:
+      return "ok";
+    case ParamError::kTruncated:
+      return "parameter file truncated: shorter than the 720 bytes of format 1";
+    case ParamError::kTooLong:
+      return "parameter file too long: more than the 720 bytes of format 1";
+    case ParamError::kBadMagic:
+      return "not an ffdrive parameter file (magic is not FFDP)";
+    case ParamError::kUnsupportedFormat:
+      return "parameter file format version not supported by this firmware";
+    case ParamError::kCrcMismatch:
+      return "parameter file corrupt: CRC-32 does not match its contents";
+    case ParamError::kLayoutMismatch:
+      return "parameter layout version or joint/parameter count differs from this firmware's";
+    case ParamError::kRobotNameMismatch:
+      return "parameter file is for another robot model (robot name differs)";
+    case ParamError::kFingerprintMismatch:
+      return "parameter file is for another kinematics/drive set (robot fingerprint differs)";
+    case ParamError::kBadName:
+      return "robot name field is not NUL-terminated printable ASCII";
+    case ParamError::kNonFinite:
+      return "parameter file holds a NaN or infinite parameter";
+    case ParamError::kBadFlags:
+      return "parameter file sets reserved flag bits";
+    case ParamError::kNullBuffer:
+      return "no parameter data";
+  }
+  return "unknown parameter error";
+}
+
+// --- CRC-32 (IEEE 802.3, reflected, init and final xor 0xFFFFFFFF; "123456789" -> 0xCBF43926) --
+
+namespace detail {
+
+// Bitwise table built at compile time: 1 KiB of flash, no run-time init.
+inline constexpr std::array<std::uint32_t, 256> make_crc_table() {
+  std::array<std::uint32_t, 256> t{};
+  for (std::uint32_t i = 0; i < 256; ++i) {
+    std::uint32_t c = i;
+    for (int k = 0; k < 8; ++k) {
+      c = (c & 1u) != 0u ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+    }
+    t[i] = c;
+  }
+  return t;
+}
+inline constexpr std::array<std::uint32_t, 256> kCrcTable = make_crc_table();
+
+inline std::uint32_t crc32_update(std::uint32_t crc, const std::uint8_t* data, std::size_t size) {
+  for (std::size_t i = 0; i < size; ++i) {
+    crc = kCrcTable[(crc ^ data[i]) & 0xFFu] ^ (crc >> 8);
+  }
+  return crc;
+}
+
+inline std::uint16_t get_u16(const std::uint8_t* p) {
+  return static_cast<std::uint16_t>(p[0] | (p[1] << 8));
+}
+inline std::uint32_t get_u32(const std::uint8_t* p) {
+  return static_cast<std::uint32_t>(p[0]) | (static_cast<std::uint32_t>(p[1]) << 8) |
+         (static_cast<std::uint32_t>(p[2]) << 16) | (static_cast<std::uint32_t>(p[3]) << 24);
+}
+inline std::uint64_t get_u64(const std::uint8_t* p) {
+  return static_cast<std::uint64_t>(get_u32(p)) |
+         (static_cast<std::uint64_t>(get_u32(p + 4)) << 32);
+}
+inline void put_u16(std::uint8_t* p, std::uint16_t v) {
+  p[0] = static_cast<std::uint8_t>(v & 0xFFu);
+  p[1] = static_cast<std::uint8_t>(v >> 8);
+}
+inline void put_u32(std::uint8_t* p, std::uint32_t v) {
+  for (int k = 0; k < 4; ++k) {
+    p[k] = static_cast<std::uint8_t>((v >> (8 * k)) & 0xFFu);
+  }
+}
+inline void put_u64(std::uint8_t* p, std::uint64_t v) {
+  put_u32(p, static_cast<std::uint32_t>(v & 0xFFFFFFFFu));
+  put_u32(p + 4, static_cast<std::uint32_t>(v >> 32));
+}
+// Finite test on the bit pattern (no <cmath>, no FPU needed): exponent all ones is NaN or Inf.
+inline bool finite_bits(std::uint64_t bits) {
+  return ((bits >> 52) & 0x7FFu) != 0x7FFu;
+}
+inline std::uint32_t crc_double(std::uint32_t crc, double v) {
+  std::uint8_t b[8];
+  put_u64(b, std::bit_cast<std::uint64_t>(v));
+  return crc32_update(crc, b, 8);
+}
+
+}  // namespace detail
+
+inline std::uint32_t crc32(const std::uint8_t* data, std::size_t size) {
+  return detail::crc32_update(0xFFFFFFFFu, data, size) ^ 0xFFFFFFFFu;
+}
+
+// --- robot identity -----------------------------------------------------------------------------
+
+struct RobotIdentity {
+  std::array<char, kRobotNameSize> name{};
+  std::uint32_t fingerprint = 0;
+};
+
+// CRC-32 over what the standard parameters' meaning depends on: the DH table (frames the
+// inertias are expressed in) and each drive's gear ratio, encoder resolution and friction shape
+// velocities. Masses, inertias and friction values are NOT in it: those are what a file changes.
+inline std::uint32_t robot_fingerprint(const robot::Description& d) {
+  std::uint32_t crc = 0xFFFFFFFFu;
+  for (const robot::DhRow& r : d.dh) {
+    crc = detail::crc_double(crc, r.a_m);
+    crc = detail::crc_double(crc, r.alpha_rad);
+    crc = detail::crc_double(crc, r.d_m);
+    crc = detail::crc_double(crc, r.offset_rad);
+  }
+  for (const robot::Drive& dr : d.drives) {
+    crc = detail::crc_double(crc, dr.gear_ratio);
+    crc = detail::crc_double(crc, static_cast<double>(dr.encoder_counts_per_rev));
+    crc = detail::crc_double(crc, dr.stribeck_velocity_rad_s);
+    crc = detail::crc_double(crc, dr.sign_smoothing_rad_s);
+  }
+  return crc ^ 0xFFFFFFFFu;
+}
+
+inline RobotIdentity identity_of(const robot::Description& d) {
+  RobotIdentity id;
+  for (std::size_t i = 0; i + 1 < sizeof(kRobotName); ++i) {
+    id.name[i] = kRobotName[i];
+  }
+  id.fingerprint = robot_fingerprint(d);
+  return id;
+}
+
+// --- the parameter set --------------------------------------------------------------------------
+
+struct ParamSet {
+  RobotIdentity identity;
+  std::uint32_t flags = 0;
+  std::array<double, kNumParams> pi{};  // robot::StdParams order
+
+  robot::StdParams std_params() const {
+    robot::StdParams p;
+    for (std::size_t i = 0; i < kNumParams; ++i) {
+      p(static_cast<Eigen::Index>(i)) = pi[i];
+    }
+    return p;
+  }
+  static ParamSet from(const RobotIdentity& id, const robot::StdParams& p, std::uint32_t flags) {
+    ParamSet s;
+    s.identity = id;
+    s.flags = flags;
+    for (std::size_t i = 0; i < kNumParams; ++i) {
+      s.pi[i] = p(static_cast<Eigen::Index>(i));
+    }
+    return s;
+  }
+};
+
+// Checks run in this order, so each fault gets the most specific code: size, magic, format
+// version, CRC (anything after it is known to be what was written), layout, identity, values.
+inline ParamError parse_param_file(const std::uint8_t* data, std::size_t size,
+                                   const RobotIdentity& expected, ParamSet& out) {
+  if (data == nullptr) {
+    return ParamError::kNullBuffer;
+  }
+  if (size < 6) {
+    return ParamError::kTruncated;
+  }
+  for (std::size_t i = 0; i < 4; ++i) {
+    if (data[i] != kMagic[i]) {
+      return ParamError::kBadMagic;
+    }
+  }
+  if (detail::get_u16(data + 4) != kFormatVersion) {
+    return ParamError::kUnsupportedFormat;
+  }
+  if (size < kFileSize) {
+    return ParamError::kTruncated;
+  }
+  if (size > kFileSize) {
+    return ParamError::kTooLong;
+  }
+  if (crc32(data, kCrcOffset) != detail::get_u32(data + kCrcOffset)) {
+    return ParamError::kCrcMismatch;
+  }
+  if (detail::get_u16(data + 6) != kLayoutVersion ||
+      detail::get_u16(data + 8) != static_cast<std::uint16_t>(kNumJoints) ||
+      detail::get_u16(data + 10) != static_cast<std::uint16_t>(robot::kParamsPerJoint)) {
+    return ParamError::kLayoutMismatch;
+  }
+  RobotIdentity id;
+  bool terminated = false;
+  for (std::size_t i = 0; i < kRobotNameSize; ++i) {
+    const std::uint8_t c = data[12 + i];
+    if (terminated && c != 0) {
+      return ParamError::kBadName;  // padding must be NUL
+    }
+    if (c == 0) {
+      terminated = true;
+    } else if (c < 0x20 || c > 0x7E) {
+      return ParamError::kBadName;
+    }
+    id.name[i] = static_cast<char>(c);
+  }
+  if (!terminated) {
+    return ParamError::kBadName;
+  }
+  if (id.name != expected.name) {
+    return ParamError::kRobotNameMismatch;
+  }
+  id.fingerprint = detail::get_u32(data + 36);
+  if (id.fingerprint != expected.fingerprint) {
+    return ParamError::kFingerprintMismatch;
+  }
+  const std::uint32_t flags = detail::get_u32(data + 40);
+  if ((flags & ~kFlagIdentified) != 0u) {
+    return ParamError::kBadFlags;
+  }
+  std::array<double, kNumParams> pi{};
+  for (std::size_t i = 0; i < kNumParams; ++i) {
+    const std::uint64_t bits = detail::get_u64(data + kParamsOffset + 8 * i);
+    if (!detail::finite_bits(bits)) {
+      return ParamError::kNonFinite;
+    }
+    pi[i] = std::bit_cast<double>(bits);
+  }
+  out.identity = id;
+  out.flags = flags;
+  out.pi = pi;
+  return ParamError::kOk;
+}
+
+// Serialises `set` (kFileSize bytes). Returns the bytes written, 0 when capacity is too small.
+inline std::size_t write_param_file(const ParamSet& set, std::uint8_t* buf, std::size_t capacity) {
+  if (buf == nullptr || capacity < kFileSize) {
+    return 0;
+  }
+  for (std::size_t i = 0; i < kFileSize; ++i) {
+    buf[i] = 0;
+  }
+  for (std::size_t i = 0; i < 4; ++i) {
+    buf[i] = kMagic[i];
+  }
+  detail::put_u16(buf + 4, kFormatVersion);
+  detail::put_u16(buf + 6, kLayoutVersion);
+  detail::put_u16(buf + 8, static_cast<std::uint16_t>(kNumJoints));
+  detail::put_u16(buf + 10, static_cast<std::uint16_t>(robot::kParamsPerJoint));
+  for (std::size_t i = 0; i + 1 < kRobotNameSize && set.identity.name[i] != '\0'; ++i) {
+    buf[12 + i] = static_cast<std::uint8_t>(set.identity.name[i]);
+  }
+  detail::put_u32(buf + 36, set.identity.fingerprint);
+  detail::put_u32(buf + 40, set.flags);
+  for (std::size_t i = 0; i < kNumParams; ++i) {
+    detail::put_u64(buf + kParamsOffset + 8 * i, std::bit_cast<std::uint64_t>(set.pi[i]));
+  }
+  detail::put_u32(buf + kCrcOffset, crc32(buf, kCrcOffset));
+  return kFileSize;
+}
+
+// The parameters in force. Starts with a given set (the nominal/CAD one, or the compiled-in
+// file); load() replaces it only when the new bytes pass every check, otherwise the previous
+// parameters stay in force and the refusal is counted and kept for the status report.
+class ParamStore {
+ public:
+  ParamStore(const RobotIdentity& expected, const ParamSet& initial)
+      : expected_(expected), active_(initial) {}
+
+  ParamError load(const std::uint8_t* data, std::size_t size) {
+    ParamSet next;
+    const ParamError e = parse_param_file(data, size, expected_, next);
+    last_error_ = e;
+    if (e != ParamError::kOk) {
+      ++refused_;
+      return e;
+    }
+    active_ = next;
+    ++accepted_;
+    return e;
+  }
+  const ParamSet& active() const { return active_; }
+  ParamError last_error() const { return last_error_; }
+  std::uint32_t refused_count() const { return refused_; }
+  std::uint32_t accepted_count() const { return accepted_; }
+
+ private:
+  RobotIdentity expected_;
+  ParamSet active_;
+  ParamError last_error_ = ParamError::kOk;
+  std::uint32_t refused_ = 0;
+  std::uint32_t accepted_ = 0;
+};
+
+}  // namespace ffdrive::params
