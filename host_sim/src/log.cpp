@@ -72,11 +72,14 @@ std::string csv_header() {
 }
 
 bool write_csv(const std::string& path, const Log& log) {
+  return write_csv(path, log, MetricsConfig{});
+}
+
+bool write_csv(const std::string& path, const Log& log, const MetricsConfig& cfg) {
   std::unique_ptr<std::FILE, FileCloser> f(std::fopen(path.c_str(), "wb"));
   if (!f) {
     return false;
   }
-  const MetricsConfig cfg;
   const auto tool = tool_linear_accel_filtered_m_s2(log, cfg);
   const auto base = base_accel_highpassed_m_s2(log, cfg);
   std::string line = csv_header();

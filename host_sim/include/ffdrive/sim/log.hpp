@@ -15,6 +15,7 @@
 namespace ffdrive::sim {
 
 struct PlantSensors;
+struct MetricsConfig;
 
 struct LogRow {
   double time_s = 0.0;
@@ -57,6 +58,8 @@ void record_plant(const PlantSensors& sensors, LogRow& row);
 // low-passed, base acceleration high-passed, tracking error), computed with the filters of
 // metrics.hpp so plots and metrics agree. Returns false when the file cannot be written.
 bool write_csv(const std::string& path, const Log& log);
+// The same with the filters of `config` (pass the config given to compute_metrics).
+bool write_csv(const std::string& path, const Log& log, const MetricsConfig& config);
 
 // The header line (without newline), for tests and readers.
 std::string csv_header();
