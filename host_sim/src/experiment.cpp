@@ -73,6 +73,7 @@ ExperimentResult run(const std::vector<JointVec<double>>& q_points, const Experi
 
   // Each tick: the plant's encoders in, the controller, the torque out, 1 ms of plant.
   std::uint32_t tick = 0;
+  bool powered = false;
   auto step = [&]() {
     const PlantSensors& s = plant.sensors();
     control::TickInput in;
@@ -84,7 +85,14 @@ ExperimentResult run(const std::vector<JointVec<double>>& q_points, const Experi
     for (std::size_t j = 0; j < kNumJoints; ++j) {
       motor(static_cast<Eigen::Index>(j)) = static_cast<double>(out.motor_torque_Nm[j]);
     }
-    plant.set_motor_torque_command(motor);
+    // Until the first enable the brakes hold the arm (the plant keeps its reset holding
+    // torque); from then on the drives apply the command while their power stage is on.
+    if (out.power_stage_on) {
+      plant.set_motor_torque_command(motor);
+      powered = true;
+    } else if (powered) {
+      plant.set_motor_torque_command(JointVec<double>::Zero());
+    }
     const auto& st = ctrl.status();
     LogRow row;
     record_plant(s, row);

@@ -71,6 +71,31 @@ struct ControllerConfig {
   std::uint32_t stop_ramp_ticks = 150;
   // Tick budget in cycles of the HAL's counter; a longer tick is a counted overrun.
   std::uint32_t tick_budget_cycles = 500'000;
+
+  // ---- Safety (reliability.md) ----
+  // Ticks without fresh feedback the controller coasts through (constant speed) before it
+  // latches kWatchdog. 20 ms: 20 lost SYNC cycles in a row is a dead link, not noise.
+  std::uint32_t watchdog_ticks = 20;
+  // Category 1 reaction: hold the latched position with G(q) + PD on the measured state for this
+  // long, then remove the torque if the cause is still present.
+  std::uint32_t fault_hold_ticks = 500;
+  // Measured position outside Table 1 widened by this margin latches kPositionLimit.
+  JointVec<S> q_min_rad = JointVec<S>::Constant(S(-7.9));
+  JointVec<S> q_max_rad = JointVec<S>::Constant(S(7.9));
+  JointVec<S> position_margin_rad = JointVec<S>::Constant(S(0.035));  // 2°
+  // Measured speed above this latches kVelocityLimit (the drive's limit with 20 % margin).
+  JointVec<S> max_velocity_rad_s = JointVec<S>::Constant(S(100));
+  // Largest change of a joint's torque command in one tick; steeper changes are slewed and
+  // counted. A quarter of the peak: full torque to zero in four ticks.
+  JointVec<S> torque_rate_limit_Nm_per_tick = JointVec<S>::Constant(S(1e9));
+  // Encoder plausibility. A reading whose step differs from the last accepted step by more than
+  // this many counts (twice the joint's acceleration limit over one tick, plus quantisation) is
+  // a glitch: rejected and coasted over; two in a row latch kEncoderInvalid.
+  std::array<std::int32_t, kNumJoints> max_step_change_counts{};
+  // An encoder that repeats its value for `stuck_ticks` ticks while the reference moves faster
+  // than `stuck_velocity_rad_s` on that joint is stuck (kEncoderInvalid).
+  S stuck_velocity_rad_s = S(0.05);
+  std::uint32_t stuck_ticks = 2;
 };
 
 // Torque terms of one tick, kept apart for telemetry and logs (joint side, N·m).
@@ -115,6 +140,13 @@ struct ControllerStatus {
   std::uint8_t saturated_mask = 0;  // bit j: joint j hit its torque limit this tick
   std::uint32_t saturated_ticks = 0;
   std::uint32_t reference_index = 0;  // points consumed from the queue in this trajectory
+  // Safety counters.
+  std::uint32_t stale_ticks = 0;         // consecutive ticks without fresh feedback
+  std::uint32_t max_stale_ticks = 0;     // the longest such run since boot
+  std::uint32_t encoder_glitches = 0;    // readings rejected as implausible
+  std::uint32_t rate_limited_ticks = 0;  // ticks in which a torque command was slewed
+  std::uint32_t fault_hold_left = 0;     // ticks of the category-1 hold still to run
+  bool fault_torque_off = false;         // the fault reaction has removed the torque
   StageTimers timers;
 };
 

@@ -12,6 +12,7 @@
 // No heap, no exceptions, bounded time: every branch of the tick does the same work or less.
 
 #include <cstdint>
+#include <cstdlib>
 
 #include "ffdrive/control/config.hpp"
 #include "ffdrive/control/encoder.hpp"
@@ -26,7 +27,10 @@ namespace ffdrive::control {
 struct TickInput {
   std::uint32_t tick = 0;  // the tick number, passed in (time is an argument)
   std::array<std::uint32_t, kNumJoints> encoder_raw{};
-  bool encoder_read_ok = true;
+  bool encoder_read_ok = true;  // false: the encoder interface itself reported an error
+  // False when no new feedback arrived for this tick (a lost or late frame on the bus): the
+  // controller coasts on the last speed, and latches kWatchdog after watchdog_ticks of it.
+  bool feedback_fresh = true;
 };
 
 template <typename S>
@@ -123,8 +127,19 @@ class Controller {
       return refuse(Refusal::kCauseActive);
     }
     const Refusal r = offer(Event::kCmdClearFault);
-    if (r == Refusal::kNone)
+    if (r == Refusal::kNone) {
       status_.faults = 0u;
+      status_.fault_torque_off = false;
+      status_.fault_hold_left = 0;
+      // Re-reference the encoders on the next reading (a glitch fault may have left the
+      // coasted position off the true one).
+      for (auto& e : encoder_)
+        e = JointEncoder{};
+      first_read_done_ = false;
+      glitch_run_.fill(0);
+      zero_run_.fill(0);
+      since_accepted_.fill(0);
+    }
     return r;
   }
 
@@ -197,11 +212,26 @@ class Controller {
     return Refusal::kNone;
   }
 
+  // Latches a fault and starts its reaction (faults.hpp gives each one's stop category).
   void raise(Fault f) {
+    const bool first = status_.state != State::kFault;
     status_.faults |= bits(f);
     status_.fault_history |= bits(f);
-    if (status_.state != State::kFault)
+    if (first) {
       enter(transition(status_.state, Event::kFaultDetected).next);
+      fault_hold_q28_ = q_q28_;   // category 1 holds where the arm is at the fault
+      prev_error_q28_.setZero();  // the hold's error starts at zero: no D-term kick
+      status_.fault_hold_left = config_.fault_hold_ticks;
+      status_.fault_torque_off = false;
+    }
+    switch (stop_category(f)) {
+      case StopCategory::kCat0:
+        status_.fault_torque_off = true;  // power stage off at once
+        break;
+      case StopCategory::kCat1:
+      case StopCategory::kCat2:
+        break;
+    }
   }
 
   // Causes still present now (a fault clears only once its cause is gone).
@@ -209,8 +239,15 @@ class Controller {
     std::uint32_t c = 0;
     if (!encoders_ok_)
       c |= bits(Fault::kEncoderInvalid);
+    if (status_.stale_ticks > 0u)
+      c |= bits(Fault::kWatchdog);
+    if (outside_position_limits_)
+      c |= bits(Fault::kPositionLimit);
     return c;
   }
+
+  // Torque is being produced by the fault reaction (category 1 hold) this tick.
+  bool fault_holding() const { return status_.state == State::kFault && !status_.fault_torque_off; }
 
   void enter(State next) {
     const State prev = status_.state;
@@ -224,16 +261,65 @@ class Controller {
       reference_.flush();
   }
 
+  // Encoder counts -> joint angles, with the plausibility checks of reliability.md: a reading
+  // whose step is physically impossible is rejected and coasted over (no spike reaches the
+  // position or its differences), two in a row latch kEncoderInvalid; a counter that stops dead
+  // from speed is stuck; stale feedback is coasted through up to the watchdog.
   void read_encoders(const TickInput& in) {
     encoders_ok_ = in.encoder_read_ok;
-    for (std::size_t j = 0; j < kNumJoints; ++j) {
-      if (!encoder_[j].initialised()) {
-        if (in.encoder_read_ok)
-          encoder_[j].init(in.encoder_raw[j]);
-      } else if (in.encoder_read_ok) {
-        encoder_[j].update(in.encoder_raw[j]);
+    const bool fresh = in.encoder_read_ok && in.feedback_fresh;
+    if (fresh) {
+      status_.stale_ticks = 0;
+    } else if (first_read_done_) {
+      ++status_.stale_ticks;
+      if (status_.stale_ticks > status_.max_stale_ticks) {
+        status_.max_stale_ticks = status_.stale_ticks;
       }
-      const std::int64_t q = encoder_[j].angle_q28(calibration_[j]);
+    }
+    bool implausible = false;
+    for (std::size_t j = 0; j < kNumJoints; ++j) {
+      JointEncoder& enc = encoder_[j];
+      if (!enc.initialised()) {
+        if (fresh)
+          enc.init(in.encoder_raw[j]);
+      } else if (!fresh) {
+        enc.coast();
+        ++since_accepted_[j];
+      } else {
+        // Ticks since the last accepted reading of this joint (more after coasting).
+        const std::uint32_t ticks = 1u + since_accepted_[j];
+        const std::int64_t total = enc.step_to(in.encoder_raw[j]);
+        const std::int64_t expected = static_cast<std::int64_t>(enc.last_step()) * ticks;
+        const std::int64_t change = total - expected;
+        const std::int64_t max_change =
+            static_cast<std::int64_t>(config_.max_step_change_counts[j]) * ticks * ticks;
+        const bool glitch =
+            first_read_done_ && max_change > 0 && (change > max_change || -change > max_change);
+        if (glitch) {
+          enc.coast();
+          ++since_accepted_[j];
+          ++status_.encoder_glitches;
+          if (++glitch_run_[j] >= 2u)
+            implausible = true;
+        } else {
+          glitch_run_[j] = 0;
+          since_accepted_[j] = 0;
+          // Stuck: exact zero steps right after a step of a moving joint.
+          if (total == 0) {
+            if (zero_run_[j] == 0u)
+              moving_step_[j] = enc.last_step();
+            ++zero_run_[j];
+            if (zero_run_[j] >= config_.stuck_ticks &&
+                std::abs(static_cast<std::int64_t>(moving_step_[j])) >= stuck_step_counts(j)) {
+              implausible = true;
+            }
+          } else {
+            zero_run_[j] = 0;
+          }
+          enc.update(in.encoder_raw[j], ticks);
+        }
+      }
+      const std::int64_t q = enc.angle_q28(calibration_[j]);
       const auto i = static_cast<Eigen::Index>(j);
       // Velocity from the exact integer difference of consecutive angles.
       qd_meas_(i) = traj::q28_to_rad<S>(q - q_q28_(i)) * S(1.0 / kTick_s);
@@ -242,13 +328,45 @@ class Controller {
     }
     if (!first_read_done_) {
       qd_meas_.setZero();
-      first_read_done_ = encoders_ok_;
+      first_read_done_ = fresh;
     }
     status_.qd_rad_s = qd_meas_;
-    if (status_.state == State::kBoot && encoders_ok_)
-      offer(Event::kEncodersValid);
-    if (!encoders_ok_ && status_.state != State::kBoot)
+    if (status_.state == State::kBoot) {
+      if (fresh)
+        offer(Event::kEncodersValid);
+      return;
+    }
+    if (!encoders_ok_ || implausible)
       raise(Fault::kEncoderInvalid);
+    if (status_.stale_ticks > config_.watchdog_ticks)
+      raise(Fault::kWatchdog);
+    // Limits on the measured state, every tick.
+    outside_position_limits_ = false;
+    bool too_fast = false;
+    for (Eigen::Index j = 0; j < kN; ++j) {
+      const S q = status_.q_rad(j);
+      if (q < config_.q_min_rad(j) - config_.position_margin_rad(j) ||
+          q > config_.q_max_rad(j) + config_.position_margin_rad(j)) {
+        outside_position_limits_ = true;
+      }
+      if (qd_meas_(j) > config_.max_velocity_rad_s(j) ||
+          -qd_meas_(j) > config_.max_velocity_rad_s(j)) {
+        too_fast = true;
+      }
+    }
+    if (outside_position_limits_ && status_.state != State::kDisabled) {
+      raise(Fault::kPositionLimit);
+    }
+    if (too_fast && status_.state != State::kDisabled)
+      raise(Fault::kVelocityLimit);
+  }
+
+  // Counts per tick of a joint moving at stuck_velocity_rad_s.
+  std::int64_t stuck_step_counts(std::size_t j) const {
+    return static_cast<std::int64_t>(static_cast<double>(config_.stuck_velocity_rad_s) * kTick_s *
+                                     config_.counts_per_joint_rev[j] /
+                                     (2.0 * 3.14159265358979323846)) +
+           1;
   }
 
   void update_reference() {
@@ -308,11 +426,17 @@ class Controller {
 
   void compute_feedforward() {
     auto& tq = status_.torque;
+    tq.inertial.setZero();
+    tq.coriolis.setZero();
+    tq.friction.setZero();
+    if (fault_holding()) {
+      // Category 1: hold the arm against gravity on the measured state (the reference is gone).
+      const JointVec<S> zero = JointVec<S>::Zero();
+      tq.gravity = feedforward_.terms(status_.q_rad, zero, zero).gravity;
+      return;
+    }
     if (!torque_enabled(status_.state)) {
       tq.gravity.setZero();
-      tq.inertial.setZero();
-      tq.coriolis.setZero();
-      tq.friction.setZero();
       return;
     }
     // One sweep gives every term on the reference (never on the measured state, spec §1).
@@ -366,7 +490,8 @@ class Controller {
     auto& tq = status_.torque;
     for (Eigen::Index j = 0; j < kN; ++j) {
       // Position error from the exact integer difference (spec §2), then scaled.
-      const std::int64_t e_q28 = ref_q28_(j) - q_q28_(j);
+      const std::int64_t target = fault_holding() ? fault_hold_q28_(j) : ref_q28_(j);
+      const std::int64_t e_q28 = target - q_q28_(j);
       const S e = traj::q28_to_rad<S>(e_q28);
       status_.error_rad(j) = e;
       // ė = q̇* − q̇ as the backward difference of the error (eq. 1's D term): reference and
@@ -386,26 +511,57 @@ class Controller {
   void write_output() {
     auto& tq = status_.torque;
     status_.saturated_mask = 0;
-    const bool on = torque_enabled(status_.state);
-    for (Eigen::Index j = 0; j < kN; ++j) {
-      S t = tq.pd(j) + tq.gravity(j) + tq.inertial(j) + tq.coriolis(j) + tq.friction(j);
-      if (!(t == t)) {  // NaN never leaves the tick
-        raise(Fault::kNonFinite);
-        t = S(0);
+    // The category-1 hold runs its time, then removes the torque if the cause persists.
+    if (fault_holding()) {
+      if (status_.fault_hold_left > 0u) {
+        --status_.fault_hold_left;
+      } else if (active_causes() != 0u) {
+        status_.fault_torque_off = true;
       }
-      const S lim = config_.torque_limit_Nm(j);
-      if (t > lim) {
-        t = lim;
-        status_.saturated_mask = static_cast<std::uint8_t>(status_.saturated_mask | (1u << j));
-      } else if (t < -lim) {
-        t = -lim;
-        status_.saturated_mask = static_cast<std::uint8_t>(status_.saturated_mask | (1u << j));
-      }
-      tq.command(j) = on && torque_enabled(status_.state) ? t : S(0);
     }
-    if (status_.saturated_mask != 0u && on)
+    const bool producing = torque_enabled(status_.state) || fault_holding();
+    bool slewed = false;
+    for (Eigen::Index j = 0; j < kN; ++j) {
+      S t = S(0);
+      if (producing) {
+        t = tq.pd(j) + tq.gravity(j) + tq.inertial(j) + tq.coriolis(j) + tq.friction(j);
+        if (!(t == t)) {  // NaN never leaves the tick
+          raise(Fault::kNonFinite);
+          t = S(0);
+        }
+        const S lim = config_.torque_limit_Nm(j);
+        if (t > lim) {
+          t = lim;
+          status_.saturated_mask = static_cast<std::uint8_t>(status_.saturated_mask | (1u << j));
+        } else if (t < -lim) {
+          t = -lim;
+          status_.saturated_mask = static_cast<std::uint8_t>(status_.saturated_mask | (1u << j));
+        }
+      }
+      // Slew: no command steps by more than the rate limit, not even a torque removal.
+      const S prev = tq.command(j);
+      const S rate = config_.torque_rate_limit_Nm_per_tick(j);
+      if (t > prev + rate) {
+        t = prev + rate;
+        slewed = true;
+      } else if (t < prev - rate) {
+        t = prev - rate;
+        slewed = true;
+      }
+      tq.command(j) = t;
+    }
+    if (status_.saturated_mask != 0u && producing)
       ++status_.saturated_ticks;
-    output_.power_stage_on = torque_enabled(status_.state);
+    if (slewed)
+      ++status_.rate_limited_ticks;
+    // The power stage stays on while the command ramps down, except for a category-0 fault,
+    // which removes the torque at once (the drive's safe torque off).
+    bool ramping = false;
+    for (Eigen::Index j = 0; j < kN; ++j)
+      ramping = ramping || tq.command(j) != S(0);
+    const bool cat0 = status_.state == State::kFault && status_.fault_torque_off &&
+                      (status_.faults & (bits(Fault::kEncoderInvalid) | bits(Fault::kNonFinite)));
+    output_.power_stage_on = (producing || ramping) && !cat0;
     for (std::size_t j = 0; j < kNumJoints; ++j) {
       const auto i = static_cast<Eigen::Index>(j);
       const S motor = tq.command(i) / config_.gear_ratio(i);
@@ -431,6 +587,13 @@ class Controller {
   JointVec<S> qdd_ref_ = JointVec<S>::Zero();
   JointVec<S> prev_qdd_ref_ = JointVec<S>::Zero();
   bool encoders_ok_ = false;
+  bool outside_position_limits_ = false;
+  Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1> fault_hold_q28_ =
+      Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1>::Zero();
+  std::array<std::uint32_t, kNumJoints> glitch_run_{};
+  std::array<std::uint32_t, kNumJoints> since_accepted_{};  // coasted ticks per joint
+  std::array<std::uint32_t, kNumJoints> zero_run_{};
+  std::array<std::int32_t, kNumJoints> moving_step_{};
   bool first_read_done_ = false;
   Method method_from_ = Method::kGravity;
   std::uint32_t blend_left_ = 0;

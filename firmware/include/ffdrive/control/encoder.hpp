@@ -43,17 +43,29 @@ inline EncoderCalibration make_encoder_calibration(double counts_per_joint_rev,
 class JointEncoder {
  public:
   void init(std::uint32_t raw) {
-    last_raw_ = raw;
+    fresh_raw_ = raw;
     position_counts_ = static_cast<std::int32_t>(raw);  // two's complement: absolute at boot
+    fresh_position_ = position_counts_;
+    last_step_ = 0;
     initialised_ = true;
   }
-  // Advances by the wrapped difference; returns the step in counts (for plausibility checks).
-  std::int32_t update(std::uint32_t raw) {
-    const auto step = static_cast<std::int32_t>(raw - last_raw_);  // modulo 2^32
-    last_raw_ = raw;
-    position_counts_ += step;
-    return step;
+  // Counts moved since the last accepted reading, modulo 2^32 (no signed overflow at a wrap).
+  std::int32_t step_to(std::uint32_t raw) const {
+    return static_cast<std::int32_t>(raw - fresh_raw_);
   }
+  // Accepts a reading `ticks` ticks after the last accepted one (1 normally, more after coasted
+  // ticks): the position becomes exact again and the speed is the mean over those ticks.
+  void update(std::uint32_t raw, std::uint32_t ticks) {
+    const std::int32_t total = step_to(raw);
+    fresh_raw_ = raw;
+    fresh_position_ += total;
+    position_counts_ = fresh_position_;
+    last_step_ = ticks <= 1u ? total : total / static_cast<std::int32_t>(ticks);
+  }
+  // No (trusted) reading this tick: advance one tick at the last speed, so a glitch or a lost
+  // frame leaves no spike in the position nor in its differences.
+  void coast() { position_counts_ += last_step_; }
+  std::int32_t last_step() const { return last_step_; }
   bool initialised() const { return initialised_; }
   std::int64_t position_counts() const { return position_counts_; }
 
@@ -65,8 +77,10 @@ class JointEncoder {
   }
 
  private:
-  std::uint32_t last_raw_ = 0;
-  std::int64_t position_counts_ = 0;
+  std::uint32_t fresh_raw_ = 0;       // the last accepted reading
+  std::int64_t fresh_position_ = 0;   // the position it gave
+  std::int64_t position_counts_ = 0;  // now (coasted past fresh_position_ when needed)
+  std::int32_t last_step_ = 0;        // counts per tick
   bool initialised_ = false;
 };
 
