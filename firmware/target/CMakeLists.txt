@@ -70,3 +70,15 @@ endif()
 # Stack frames per function (.su next to the object); one interrupt, one core: no guard on
 # function-local statics (robot::nominal() is built in main before SysTick starts).
 target_compile_options(ffdrive_replay PRIVATE -fstack-usage -fno-threadsafe-statics)
+
+# The comparison itself is tested: the same image with one torque perturbed at tick 3000 by the
+# smallest amount it must catch (1 LSB in fixed point, 2e-5 relative in float) has to report
+# that tick and FAIL.
+ffdrive_add_image(ffdrive_replay_selfcheck SOURCES replay_main.cpp ${FFDRIVE_GOLDEN_DIR}/golden.hpp)
+target_include_directories(ffdrive_replay_selfcheck PRIVATE ${FFDRIVE_GOLDEN_DIR}
+                                                            ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(ffdrive_replay_selfcheck PRIVATE FFDRIVE_REPLAY_INJECT_MISMATCH
+                                                            $<$<STREQUAL:${FFDRIVE_SCALAR_VARIANT},fixed>:FFDRIVE_VARIANT_FIXED>)
+target_compile_options(ffdrive_replay_selfcheck PRIVATE -fno-threadsafe-statics)
+set_tests_properties(${FFDRIVE_TEST_PREFIX}ffdrive_replay_selfcheck.qemu PROPERTIES
+                     PASS_REGULAR_EXPRESSION "first mismatching tick: 3000\n.*FAIL")

@@ -33,6 +33,9 @@ constexpr std::uint32_t kInstructionsPerSysTickCount = 40;
 // 1e-5 of the smallest motor's rated torque (0.16 N·m), for torques crossing zero.
 constexpr float kRelTol = 1e-5f;
 constexpr float kAbsTol = 1.6e-6f;
+#if defined(FFDRIVE_REPLAY_INJECT_MISMATCH)
+constexpr std::uint32_t kInjectTick = 3000;  // tracking, inside every recording (>= 5200 ticks)
+#endif
 
 target::DriveRegisters g_regs;  // the drive's current-loop interface (RAM on QEMU)
 target::TargetHal g_hal(g_regs);
@@ -68,7 +71,17 @@ void compare(std::uint32_t k, const control::TickOutput<Scalar>& out) {
   bool torque_ok = true, equal = true;
   for (std::size_t j = 0; j < kNumJoints; ++j) {
     const Scalar host = Codec::decode(g.torque[j]);
-    const Scalar mine = out.motor_torque_Nm[j];
+    Scalar mine = out.motor_torque_Nm[j];
+#if defined(FFDRIVE_REPLAY_INJECT_MISMATCH)
+    // Self-check image: one torque off by the smallest amount the comparison must catch.
+    if (k == kInjectTick && j == 2) {
+#if defined(FFDRIVE_VARIANT_FIXED)
+      mine = Scalar::from_raw(mine.raw() + 1);  // one LSB: 2.3e-10 N·m
+#else
+      mine = mine + (2.0f * kRelTol * (mine < 0.0f ? -mine : mine) + 2.0f * kAbsTol);
+#endif
+    }
+#endif
     if (Codec::encode(mine) != g.torque[j])
       equal = false;
 #if defined(FFDRIVE_VARIANT_FIXED)
