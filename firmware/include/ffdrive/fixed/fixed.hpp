@@ -2,10 +2,10 @@
 // Q31.32 fixed point: the scalar of the M3 (no FPU) variant of the core templates.
 //
 // Why one 64-bit format for the templated engine: Controller<S>, RneaModel<S> and DiffWindow<S>
-// use one scalar for every quantity, and those span about 1e-10 .. 1e7 in one expression
-// (armature 1.6e-4 kg·m² × q̈ 350 rad/s² next to Kp 1e4 N·m/rad × e; q̈ numerators of 4e-4 rad
-// scaled by 1/(12 T²) = 8.3e4). No 32-bit Q format holds both ends (docs/fixed-point.md has
-// the per-quantity table), so the engine runs on int64 with 32 fraction bits: range ±2^31,
+// use one scalar for every quantity, and those span about 1e-10 .. 1e5 in one expression
+// (inertial parameters of 3e-5 × q̈ up to 700 rad/s² next to Kp 3e3 N·m/rad × e; q̈ numerators
+// of 4e-4 rad scaled by 1/(12 T²) = 8.3e4). No 32-bit Q format holds both ends (docs/fixed-point.md
+// has the per-quantity table), so the engine runs on int64 with 32 fraction bits: range ±2^31,
 // resolution 2^-32 = 2.3e-10. The representation edges keep their own narrower formats
 // (Q3.28 int32 angles, int32 encoder counts, see traj/angle_q28.hpp, control/encoder.hpp).
 //
