@@ -61,17 +61,20 @@ case "$HIL_SCENARIO" in
     wait $p; prc=$?
     ;;
   realtime)
-    "$plant" --can "$ifname" --out . > plant.out 2> plant.err &
+    "$plant" --can "$ifname" ${HIL_PLANT_ARGS:-} --out . > plant.out 2> plant.err &
     p=$!
-    "$fw" --can "$ifname" --mode realtime --method complete --after-stop-s 9 --quiet --out . \
+    "$fw" --can "$ifname" --mode realtime --method complete --after-stop-s 9 ${HIL_FW_ARGS:-} \
+      --quiet --out . \
       > fw.out 2> fw.err
     rc=$?
     wait $p; prc=$?
     ;;
   client)
+    # Lockstep keeps the firmware out of real-time trouble while an outside client talks to
+    # it; the client ends the run with an NMT stop.
     "$plant" --can "$ifname" --out . > plant.out 2> plant.err &
     p=$!
-    "$fw" --can "$ifname" --mode realtime --commands --duration-s 12 --quiet --out . \
+    "$fw" --can "$ifname" --mode lockstep --commands --duration-s 600 --quiet --out . \
       > fw.out 2> fw.err &
     f=$!
     /usr/bin/python3 "$HIL_TESTS/can_client.py" "$ifname" > client.txt 2>&1

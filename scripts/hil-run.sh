@@ -31,6 +31,8 @@ HIL_OUT=$out
 HIL_BIN=$bin
 HIL_SCRIPTS=$here
 HIL_TESTS=$(cd "$here/../tests/hil" && pwd)
+HIL_PLANT_ARGS="${HIL_PLANT_ARGS:-}"
+HIL_FW_ARGS="${HIL_FW_ARGS:-}"
 EOT
 
 # A kernel with vcan: run here (needs root for ip link).

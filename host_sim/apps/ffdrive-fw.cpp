@@ -47,15 +47,17 @@ void usage(std::FILE* f) {
       "  --points FILE       teach points CSV (default: the paper's Table 2)\n"
       "  --path LIST         comma-separated point names (default p3,p7,p8,p5)\n"
       "  --scalar S          float | double (default float, the M4F variant)\n"
-      "  --commands          no script: only commands from the bus (0x610) move the state\n"
-      "                      machine; needs --duration-s\n"
+      "  --commands          no script: commands from the bus (0x610) move the state\n"
+      "                      machine (enabled once at boot: the simulated arm has no\n"
+      "                      brake); needs --duration-s; an NMT stop ends the run\n"
+      "  --no-auto-enable    with --commands: stay disabled until an enable command\n"
       "  --duration-s T      stop after T seconds of ticks\n"
       "  --settle-s T        script: hold before the start (default 0.3)\n"
       "  --after-stop-s T    script: hold after the end (default 2.5)\n"
-      "  --feedback-timeout N  ticks on extrapolated feedback before the encoder read fails\n"
-      "                      (default 10)\n"
+      "  --feedback-timeout N  ticks without fresh feedback before the watchdog latches\n"
+      "                      (default: the controller's, 20)\n"
       "  --deadline-us U     realtime: wait for the feedback at most U us after SYNC\n"
-      "                      (default 700)\n"
+      "                      (default 800)\n"
       "  --seed N            --inproc: plant seed (default 1)\n"
       "  --out DIR           results (default .): fw_rows.txt, fw_report.txt; --inproc also\n"
       "                      plant_rows.txt, log.csv, metrics.json\n"
@@ -81,14 +83,14 @@ struct NsCycles {
 
 struct Options {
   std::string can_if;
-  bool inproc = false, realtime = false, commands = false, quiet = false;
+  bool inproc = false, realtime = false, commands = false, quiet = false, auto_enable = true;
   std::string merge_dir, decode_file;
   bool bus_load = false;
   control::Method method = control::Method::kComplete;
   std::string points_file, path_list;
   bool use_float = true;
   double duration_s = 0.0, settle_s = 0.3, after_stop_s = 2.5;
-  std::uint64_t feedback_timeout = 10, deadline_us = 700, seed = 1;
+  std::uint64_t feedback_timeout = 0, deadline_us = 800, seed = 1;
   std::string out = ".";
 };
 
@@ -145,6 +147,8 @@ int parse(int argc, char** argv, Options& o) {
       o.use_float = s == "float";
     } else if (a == "--commands") {
       o.commands = true;
+    } else if (a == "--no-auto-enable") {
+      o.auto_enable = false;
     } else if (a == "--duration-s") {
       o.duration_s = number("--duration-s", 0.001, 3600.0);
     } else if (a == "--settle-s") {
@@ -152,7 +156,7 @@ int parse(int argc, char** argv, Options& o) {
     } else if (a == "--after-stop-s") {
       o.after_stop_s = number("--after-stop-s", 0.0, 60.0);
     } else if (a == "--feedback-timeout") {
-      o.feedback_timeout = static_cast<std::uint64_t>(number("--feedback-timeout", 0, 1000));
+      o.feedback_timeout = static_cast<std::uint64_t>(number("--feedback-timeout", 1, 1000));
     } else if (a == "--deadline-us") {
       o.deadline_us = static_cast<std::uint64_t>(number("--deadline-us", 10, 990));
     } else if (a == "--seed") {
@@ -426,6 +430,7 @@ int run_main(const Options& o, std::vector<JointVec<double>> q_points) {
   Run<S> run{o, std::move(q_points), {}};
   run.sc.method = o.method;
   run.sc.scripted = !o.commands;
+  run.sc.auto_enable = o.auto_enable;
   run.sc.settle_s = o.settle_s;
   run.sc.after_stop_s = o.after_stop_s;
   run.sc.feedback_timeout_ticks = static_cast<std::uint32_t>(o.feedback_timeout);

@@ -140,8 +140,8 @@ void DriveNode::reject(const can::Frame& f, can::Reject r) {
 
 void DriveNode::on_command(const can::DriveCommand& c) {
   stats_.command_seq.observe(c.seq);
-  if (!started_ || c.sync_counter != sync_counter_) {
-    ++stats_.stale_commands;  // answers an older SYNC: too late to be applied
+  if (!started_ || c.sync_counter != sync_counter_ || command_for_this_sync_) {
+    ++stats_.stale_commands;  // for an older SYNC (too late) or a second one: not applied
     return;
   }
   if (c.controlword == can::kCwFaultReset) {
@@ -151,7 +151,25 @@ void DriveNode::on_command(const can::DriveCommand& c) {
   last_command_ = c;
   have_command_ = true;
   command_for_this_sync_ = true;
+  missing_ = 0;
   ++stats_.commands;
+  // The command holds until the next SYNC: the plant runs that millisecond now, so the next
+  // SYNC is answered at once (the round trip is the bus, not the integrator).
+  step_plant();
+}
+
+void DriveNode::step_plant() {
+  JointVec<double> motor = JointVec<double>::Zero();
+  if (!fault_ && have_command_ && last_command_.controlword == can::kCwEnableOperation) {
+    for (std::size_t j = 0; j < kNumJoints; ++j) {
+      // Cyclic synchronous torque: target + offset, both µN·m (exact integer sum).
+      const std::int64_t sum = static_cast<std::int64_t>(last_command_.target_torque_uNm[j]) +
+                               last_command_.torque_offset_uNm[j];
+      motor(static_cast<Eigen::Index>(j)) = static_cast<double>(sum) * 1e-6;
+    }
+  }
+  plant_.set_motor_torque(motor);
+  plant_.advance_1ms();
 }
 
 std::uint16_t DriveNode::statusword() const {
@@ -179,35 +197,20 @@ void DriveNode::on_sync(const can::Sync& s) {
       ++stats_.sync_gaps;
     late_ = !command_for_this_sync_;
     if (late_) {
+      // No command for the last SYNC: run the millisecond on the previous one (held), and
+      // remove torque once none has come for the timeout.
       ++stats_.held_ticks;
       if (++missing_ > config_.command_timeout_syncs && !fault_) {
-        fault_ = true;  // no command for too long: torque off until a fault reset
+        fault_ = true;
         ++stats_.timeouts;
       }
-    } else {
-      missing_ = 0;
+      step_plant();
     }
-    JointVec<double> motor = JointVec<double>::Zero();
-    if (!fault_ && have_command_ && last_command_.controlword == can::kCwEnableOperation) {
-      for (std::size_t j = 0; j < kNumJoints; ++j) {
-        // Cyclic synchronous torque: target + offset, both µN·m (exact integer sum).
-        const std::int64_t sum = static_cast<std::int64_t>(last_command_.target_torque_uNm[j]) +
-                                 last_command_.torque_offset_uNm[j];
-        motor(static_cast<Eigen::Index>(j)) = static_cast<double>(sum) * 1e-6;
-      }
-    }
-    plant_.set_motor_torque(motor);
-    plant_.advance_1ms();
   }
   started_ = true;
   sync_counter_ = s.counter;
   command_for_this_sync_ = false;
 
-  if (config_.record_rows) {
-    LogRow row;
-    plant_.record(row);
-    rows_.push_back(row);
-  }
   can::DriveFeedback fb;
   fb.seq = tx_seq_++;
   fb.sync_counter = s.counter;
@@ -217,6 +220,11 @@ void DriveNode::on_sync(const can::Sync& s) {
   can::Frame out;
   if (can::encode(fb, out) != can::Reject::kNone || port_.send(to_hal(out)) != hal::CanStatus::kOk)
     ++stats_.send_failures;
+  if (config_.record_rows) {
+    LogRow row;
+    plant_.record(row);
+    rows_.push_back(row);
+  }
 }
 
 // ---- Exact row files ----

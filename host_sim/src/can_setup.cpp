@@ -99,7 +99,6 @@ std::string session_report(const SessionStats& s, control::State state, std::uin
   kv("deadline_misses", "%" PRIu64, deadline_misses);
   kv("feedback_on_time", "%u", s.feedback_on_time);
   kv("feedback_late", "%u", s.feedback_late);
-  kv("feedback_failed", "%u", s.feedback_failed);
   kv("max_late_run", "%u", s.max_late_run);
   kv("stale_feedback", "%u", s.stale_feedback);
   kv("feedback_lost", "%u", s.feedback_seq.lost);

@@ -3,10 +3,12 @@
 // (docs/protocol.md). Works on any hal::CanPort: the in-memory bus in-process, SocketCAN
 // between the two programs, so both runs take the same protocol path.
 //
-// On SYNC k: (k after the first) the command received for SYNC k−1 is applied — held from the
-// last one when it did not come, zero torque after `command_timeout_syncs` SYNCs without one
-// (a latched drive fault, cleared by controlword 0x0080) — the plant advances 1 ms, the
-// encoders are latched and the feedback TPDO goes out. The plant's time is the SYNC count.
+// On the command answering SYNC k the drive applies its torque (target + offset) and the plant
+// runs the millisecond up to SYNC k+1 at once; on SYNC k+1 the latched encoders go out in the
+// feedback TPDO straight away. When no command came for SYNC k, SYNC k+1 runs the millisecond
+// on the previous command (held) before answering; after `command_timeout_syncs` SYNCs without
+// one the drive removes torque (a latched drive fault, cleared by controlword 0x0080). The
+// plant's time is the SYNC count.
 
 #include <array>
 #include <cstdint>
@@ -116,6 +118,7 @@ class DriveNode {
  private:
   void on_sync(const can::Sync& s);
   void on_command(const can::DriveCommand& c);
+  void step_plant();
   void reject(const can::Frame& f, can::Reject r);
   std::uint16_t statusword() const;
 

@@ -8,12 +8,10 @@
 //   ... session.drain() until session.feedback_ready() or the tick's deadline ...
 //   session.finish_tick();           // controller tick on the feedback, RPDO k
 //
-// Feedback watchdog: a tick without the feedback answering its SYNC runs on encoder counts
-// extrapolated from the last two (bounded, at most feedback_timeout_ticks in a row); after that
-// the encoder read is reported failed and the controller latches kEncoderInvalid (stop cat. 0).
-// Only the drive's feedback TPDO feeds this watchdog: commands, status or any other frame do
-// not. (The controller has no watchdog input of its own; this adapter uses the encoder-valid
-// flag, see docs/protocol.md.)
+// Feedback watchdog: a tick without the feedback answering its SYNC is run with
+// TickInput::feedback_fresh = false: the controller coasts on the last speed and latches
+// kWatchdog after watchdog_ticks of it (stop category 1). Only the drive's feedback TPDO for
+// the current SYNC counts as fresh: commands, status, a late or duplicated feedback do not.
 //
 // The optional script runs the experiment as ffdrive-sim does (sim/experiment.cpp): enable
 // after the first valid read, hold settle_s, queue the points and start, hold after_stop_s.
@@ -37,11 +35,13 @@ namespace ffdrive::sim {
 struct SessionConfig {
   control::Method method = control::Method::kComplete;
   bool scripted = true;         // false: only commands from the bus move the state machine
+  bool auto_enable = true;      // not scripted: enable once after the first valid read
   double settle_s = 0.3;        // script: hold at the first point before the start
   double after_stop_s = 2.5;    // script: hold after the last point
   std::uint32_t max_ticks = 0;  // stop after this many ticks (0: when the script is done)
-  // Consecutive ticks run on extrapolated feedback before the encoder read counts as failed.
-  std::uint32_t feedback_timeout_ticks = 10;
+  // Ticks without fresh feedback before the controller latches kWatchdog (0: the controller's
+  // default, ControllerConfig::watchdog_ticks).
+  std::uint32_t feedback_timeout_ticks = 0;
   std::uint32_t status_period_ticks = 10;      // firmware status TPDO (100 Hz)
   std::uint32_t heartbeat_period_ticks = 100;  // heartbeat (10 Hz)
   std::array<std::int64_t, kNumJoints> encoder_zero_counts{};
@@ -111,28 +111,20 @@ class FirmwareSession {
     in.tick = tick_;
     if (have_feedback_) {
       in.encoder_raw = feedback_.position_counts;
+      last_raw_ = in.encoder_raw;
       late_run_ = 0;
       ++stats_.feedback_on_time;
-    } else if (primed_ && late_run_ < cfg_.feedback_timeout_ticks) {
-      // Hold the motion for a bounded time: linear extrapolation in wrapping counts.
-      for (std::size_t j = 0; j < kNumJoints; ++j)
-        in.encoder_raw[j] = last_raw_[j] + (last_raw_[j] - prev_raw_[j]);
-      ++late_run_;
-      ++stats_.feedback_late;
     } else {
+      // No feedback for this SYNC (lost or late): the controller coasts on the last speed and
+      // latches kWatchdog after its watchdog_ticks.
       in.encoder_raw = last_raw_;
-      in.encoder_read_ok = false;
+      in.feedback_fresh = false;
       if (late_run_ < UINT32_MAX)
         ++late_run_;
-      ++stats_.feedback_failed;
+      ++stats_.feedback_late;
     }
     if (late_run_ > stats_.max_late_run)
       stats_.max_late_run = late_run_;
-    if (in.encoder_read_ok) {
-      prev_raw_ = primed_ ? last_raw_ : in.encoder_raw;
-      last_raw_ = in.encoder_raw;
-      primed_ = true;
-    }
 
     const control::TickOutput<S>& out = ctrl_.tick(in, clock);
     send_command(out);
@@ -195,11 +187,20 @@ class FirmwareSession {
           return reject(f, r);
         return;
       }
+      case can::kNmtId: {
+        can::Nmt m;
+        const can::Reject r = can::decode(f, m);
+        if (r != can::Reject::kNone)
+          return reject(f, r);
+        // NMT stop to this node (or all): the run ends after this tick (host programs).
+        if (m.command == can::kNmtStop && (m.node == 0u || m.node == can::kFirmwareNode))
+          done_ = true;
+        return;
+      }
       case can::kSyncId:
       case can::kDriveCommandId:
       case can::kFwReplyId:
       case can::kFwStatusId:
-      case can::kNmtId:
         ++stats_.ignored;  // our own kinds of frames from someone else: not for us
         return;
       default:
@@ -231,6 +232,8 @@ class FirmwareSession {
     control::ControllerConfig<S> c = control::make_config<S>(desc, g, cfg.method);
     for (std::size_t j = 0; j < kNumJoints; ++j)
       c.zero_counts[j] = cfg.encoder_zero_counts[j];
+    if (cfg.feedback_timeout_ticks != 0u)
+      c.watchdog_ticks = cfg.feedback_timeout_ticks;
     return c;
   }
 
@@ -437,6 +440,14 @@ class FirmwareSession {
   void run_script() {
     const control::State s = ctrl_.state();
     if (!cfg_.scripted) {
+      // The host plant has no holding brake: enable once, after the first valid read, so the
+      // arm does not fall while it waits for a client; then only bus commands act.
+      if (cfg_.auto_enable && phase_ == Phase::kBoot && s == control::State::kDisabled) {
+        phase_ = Phase::kDone;
+        if (ctrl_.enable() == control::Refusal::kNone)
+          begin_feeding();
+        return;
+      }
       // Keep the queue topped up while a trajectory is pending or running.
       if (s == control::State::kHolding || s == control::State::kTracking)
         feed();
@@ -524,8 +535,7 @@ class FirmwareSession {
   std::uint16_t tx_seq_ = 0, status_seq_ = 0;
   bool have_feedback_ = false;
   can::DriveFeedback feedback_;
-  bool primed_ = false;
-  std::array<std::uint32_t, kNumJoints> last_raw_{}, prev_raw_{};
+  std::array<std::uint32_t, kNumJoints> last_raw_{};
   std::uint32_t late_run_ = 0;
   bool emcy_this_tick_ = false;
   std::uint32_t reported_faults_ = 0;
