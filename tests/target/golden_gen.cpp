@@ -194,6 +194,35 @@ int generate(const char* variant, const char* out_path) {
     return 1;
   }
 
+  // The recording must be replayable from its inputs alone: a fresh controller fed the recorded
+  // encoder counts and commands (and a clock running at another rate) must reproduce every
+  // output exactly, as the target image will be asked to.
+  {
+    auto again = std::make_unique<replay::Rig<S>>(rig->model, gains);
+    replay::LapFeeder feeder2(points, static_cast<std::uint32_t>(gate.size()));
+    Clock other;
+    other.cycles = 12345u;
+    std::size_t bad = 0;
+    for (std::size_t k = 0; k < rows.size(); ++k) {
+      const Row& r = rows[k];
+      const auto& out =
+          replay::step(*again, feeder2, static_cast<std::uint32_t>(k), r.encoder, r.command, other);
+      bool ok = again->ctrl.status().state == r.state && out.power_stage_on == r.power_on &&
+                again->ctrl.status().saturated_mask == r.saturated_mask &&
+                again->ctrl.status().faults == r.faults;
+      for (std::size_t j = 0; j < kNumJoints; ++j)
+        ok = ok &&
+             static_cast<std::int64_t>(Codec::encode(out.motor_torque_Nm[j])) == r.torque_raw[j];
+      if (!ok && bad++ == 0)
+        std::fprintf(stderr, "golden_gen: replay on the host differs at tick %zu\n", k);
+    }
+    if (bad != 0) {
+      std::fprintf(stderr, "golden_gen: %zu ticks not reproducible from the recorded inputs\n",
+                   bad);
+      return 1;
+    }
+  }
+
   // The model's scalars in the replay's fixed order.
   robot::RneaModel<S> model = rig->model;
   std::vector<typename Codec::Raw> model_raw;
@@ -254,8 +283,10 @@ int generate(const char* variant, const char* out_path) {
     std::fprintf(stderr, "golden_gen: cannot write %s\n", out_path);
     return 1;
   }
-  std::printf("golden_gen: %s: %zu gate points, %zu ticks, %u laps, %u saturated ticks\n", variant,
-              gate.size(), rows.size(), lap, rig->ctrl.status().saturated_ticks);
+  std::printf(
+      "golden_gen: %s: %zu gate points, %zu ticks, %u laps, %u saturated ticks; a replay from "
+      "the recorded inputs reproduces every tick\n",
+      variant, gate.size(), rows.size(), lap, rig->ctrl.status().saturated_ticks);
   return 0;
 }
 
