@@ -61,12 +61,16 @@ case "$HIL_SCENARIO" in
     wait $p; prc=$?
     ;;
   realtime)
-    "$plant" --can "$ifname" ${HIL_PLANT_ARGS:-} --out . > plant.out 2> plant.err &
+    rt_plant=
+    [ "${HIL_RT_PLANT:-rigid}" = rigid ] && rt_plant=--rigid
+    "$plant" --can "$ifname" $rt_plant ${HIL_PLANT_ARGS:-} --out . > plant.out 2> plant.err &
     p=$!
-    "$fw" --can "$ifname" --mode realtime --method complete --after-stop-s 9 ${HIL_FW_ARGS:-} \
+    "$fw" --can "$ifname" --mode realtime --method complete --duration-s 10.5 ${HIL_FW_ARGS:-} \
       --quiet --out . \
       > fw.out 2> fw.err
     rc=$?
+    # 1 = the script did not complete (e.g. a fault): the checker judges whether that was safe.
+    [ $rc -eq 1 ] && rc=0
     wait $p; prc=$?
     ;;
   client)

@@ -5,6 +5,9 @@
 #   scripts/hil-run.sh SCENARIO OUT_DIR BIN_DIR
 #     SCENARIO  lockstep | realtime | client
 #     BIN_DIR   folder holding ffdrive-fw and ffdrive-plant
+#   Environment: HIL_RT_PLANT=rigid|simbody (the real-time run's plant, default rigid: the
+#   Simbody plant needs ~0.5 ms of CPU per tick, too much inside UML on 2 shared cores),
+#   HIL_PLANT_ARGS / HIL_FW_ARGS (extra options for the real-time run's programs).
 #
 # On a kernel with vcan (root, `ip link add ... type vcan` works) it runs right here. Otherwise
 # (as on these machines, spec §8) it boots User-Mode Linux with the host file system as root
@@ -32,6 +35,7 @@ HIL_BIN=$bin
 HIL_SCRIPTS=$here
 HIL_TESTS=$(cd "$here/../tests/hil" && pwd)
 HIL_PLANT_ARGS="${HIL_PLANT_ARGS:-}"
+HIL_RT_PLANT="${HIL_RT_PLANT:-rigid}"
 HIL_FW_ARGS="${HIL_FW_ARGS:-}"
 EOT
 

@@ -356,10 +356,34 @@ struct Run {
         session.completed(), session.failure(), o.realtime ? "realtime" : "lockstep", rt_note,
         misses, rtt_n ? rtt_sum_us / static_cast<double>(rtt_n) : 0.0, rtt_max_us, period_max_us,
         port.stats());
-    std::fputs(report.c_str(), stdout);
-    if (!sim::write_text(o.out + "/fw_report.txt", report))
+    const std::string full = report + limits_report(session);
+    std::fputs(full.c_str(), stdout);
+    if (!sim::write_text(o.out + "/fw_report.txt", full))
       return fail("cannot write " + o.out + "/fw_report.txt");
     return session.failed() ? 1 : 0;
+  }
+
+  // The largest torque command of the run beside its limit, and the watchdog's tolerance.
+  static std::string limits_report(const sim::FirmwareSession<S>& session) {
+    const auto& cfg = session.controller().config();
+    std::string r = "watchdog_ticks=" + std::to_string(cfg.watchdog_ticks) + "\n";
+    std::string peak = "max_abs_torque_Nm=", limit = "torque_limit_Nm=";
+    char buf[32];
+    for (Eigen::Index j = 0; j < static_cast<Eigen::Index>(kNumJoints); ++j) {
+      double m = 0.0;
+      bool finite = true;
+      for (const sim::LogRow& row : session.rows()) {
+        const double t = row.tau_command_Nm(j);
+        finite = finite && std::isfinite(t);
+        m = std::abs(t) > m ? std::abs(t) : m;
+      }
+      std::snprintf(buf, sizeof buf, "%s%.6g", j ? "," : "", finite ? m : std::nan(""));
+      peak += buf;
+      std::snprintf(buf, sizeof buf, "%s%.6g", j ? "," : "",
+                    static_cast<double>(cfg.torque_limit_Nm(j)));
+      limit += buf;
+    }
+    return r + peak + "\n" + limit + "\n";
   }
 
   bool wait_for_drive(hal::SocketCanPort& port, sim::FirmwareSession<S>& session) {

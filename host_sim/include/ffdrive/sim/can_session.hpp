@@ -38,7 +38,7 @@ struct SessionConfig {
   bool auto_enable = true;      // not scripted: enable once after the first valid read
   double settle_s = 0.3;        // script: hold at the first point before the start
   double after_stop_s = 2.5;    // script: hold after the last point
-  std::uint32_t max_ticks = 0;  // stop after this many ticks (0: when the script is done)
+  std::uint32_t max_ticks = 0;  // the run's length in ticks (0: until the script is done)
   // Ticks without fresh feedback before the controller latches kWatchdog (0: the controller's
   // default, ControllerConfig::watchdog_ticks).
   std::uint32_t feedback_timeout_ticks = 0;
@@ -484,12 +484,13 @@ class FirmwareSession {
             failure_ = std::string("trajectory ended in state ") + control::to_string(s);
           phase_ = Phase::kAfter;
           count_ = 0;
-          if (cfg_.after_stop_s <= 0.0)
+          if (cfg_.after_stop_s <= 0.0 && cfg_.max_ticks == 0u)
             done_ = true;
         }
         break;
       case Phase::kAfter:
-        if (++count_ >= static_cast<std::uint32_t>(cfg_.after_stop_s / kTick_s + 0.5))
+        if (++count_ >= static_cast<std::uint32_t>(cfg_.after_stop_s / kTick_s + 0.5) &&
+            cfg_.max_ticks == 0u)
           done_ = true;
         break;
       case Phase::kDone:
@@ -499,7 +500,7 @@ class FirmwareSession {
 
   void fail(const std::string& why) {
     failure_ = why;
-    done_ = true;
+    done_ = cfg_.max_ticks == 0u;  // a run of fixed length goes on (and shows the reaction)
     phase_ = Phase::kDone;
   }
 

@@ -1,0 +1,142 @@
+#!/usr/bin/env python3
+"""Checks one hil scenario's results (docs/hil.md). usage: check_hil.py SCENARIO OUT_DIR BIN_DIR
+
+lockstep  the gate path with `complete` over vcan in lockstep: every tick answered in time, the
+          merged tick log and metrics byte-identical to the in-process run over the in-memory
+          bus (ffdrive-fw --inproc, same seed); the candump log decodes frame by frame with one
+          SYNC, one feedback and one command per tick and nothing refused.
+client    python3-can talked to the firmware (can_client.py all PASS); the firmware counted the
+          7 malformed frames by reason, answered no malformed command, kept running, no fault.
+realtime  at least 10 s of 1 ms ticks; deadline misses reported (report and status frames);
+          out of fault when the longest run without feedback stayed within the watchdog's
+          tolerance, otherwise a latched watchdog fault (the safe reaction); torque commands
+          finite and inside their limits throughout.
+"""
+import os
+import subprocess
+import sys
+
+scenario, out, bindir = sys.argv[1], sys.argv[2], sys.argv[3]
+fw = os.path.join(bindir, "ffdrive-fw")
+failures = []
+
+
+def check(name, ok, detail=""):
+    print(("PASS " if ok else "FAIL ") + name + ((": " + str(detail)) if detail != "" else ""))
+    if not ok:
+        failures.append(name)
+
+
+def report(name):
+    r = {}
+    with open(os.path.join(out, name)) as f:
+        for line in f:
+            if "=" in line:
+                k, v = line.rstrip("\n").split("=", 1)
+                r[k] = v
+    return r
+
+
+def decode():
+    p = subprocess.run([fw, "--decode", os.path.join(out, "can.log")], capture_output=True,
+                       text=True)
+    check("candump log decodes", p.returncode == 0, p.stderr.strip())
+    lines = p.stdout.splitlines()
+    with open(os.path.join(out, "decoded.txt"), "w") as f:
+        f.write(p.stdout)
+    return lines
+
+
+def count(lines, text):
+    return sum(1 for l in lines if text in l)
+
+
+def same_bytes(a, b):
+    with open(a, "rb") as fa, open(b, "rb") as fb:
+        return fa.read() == fb.read()
+
+
+rep = report("fw_report.txt")
+plant = report("plant_report.txt")
+ticks = int(rep["ticks"])
+print("firmware: " + ", ".join("%s=%s" % (k, rep[k]) for k in (
+    "mode", "scheduling", "ticks", "deadline_misses", "feedback_late", "max_late_run",
+    "rtt_mean_us", "rtt_max_us", "rejected", "final_state", "faults")))
+check("plant answered every SYNC", int(plant["syncs"]) == ticks, plant["syncs"])
+
+limits = [float(x) for x in rep["torque_limit_Nm"].split(",")]
+peaks = [float(x) for x in rep["max_abs_torque_Nm"].split(",")]
+check("torque commands finite and within limits",
+      all(p == p and p <= l * (1 + 1e-6) for p, l in zip(peaks, limits)),
+      "peak %s limit %s" % (peaks, limits))
+
+if scenario == "lockstep":
+    check("trajectory completed, no fault", rep["completed"] == "1" and rep["faults"] == "0x0",
+          rep["final_state"])
+    check("every tick had its feedback (lockstep)",
+          rep["feedback_late"] == "0" and int(rep["feedback_on_time"]) == ticks)
+    check("drive applied every command", int(plant["commands"]) == ticks and
+          plant["held_ticks"] == "0", plant["commands"])
+    p = subprocess.run([fw, "--merge", out, "--quiet"], capture_output=True, text=True)
+    check("rows merge", p.returncode == 0, p.stderr.strip())
+    inproc = os.path.join(out, "inproc")
+    os.makedirs(inproc, exist_ok=True)
+    p = subprocess.run([fw, "--inproc", "--method", "complete", "--seed", "1", "--quiet",
+                        "--out", inproc], capture_output=True, text=True)
+    check("in-process run over the memory bus", p.returncode == 0, p.stdout + p.stderr)
+    for name in ("fw_rows.txt", "plant_rows.txt", "log.csv", "metrics.json"):
+        check("%s bit-identical to the in-process run" % name,
+              same_bytes(os.path.join(out, name), os.path.join(inproc, name)))
+    lines = decode()
+    check("one SYNC per tick in the candump log", count(lines, " SYNC counter=") == ticks,
+          count(lines, " SYNC counter="))
+    check("one drive feedback per tick", count(lines, " drive feedback ") == ticks)
+    check("one drive command per tick", count(lines, " drive command ") == ticks)
+    check("torque applied (controlword 0x000F)", count(lines, "controlword=0x000F") > ticks // 2)
+    check("nothing refused in the log", count(lines, "REFUSED") == 0, count(lines, "REFUSED"))
+    print("sample:\n  " + "\n  ".join(l for l in lines[:400] if "drive command" in l
+                                       and "0x000F" in l)[:600])
+
+elif scenario == "client":
+    with open(os.path.join(out, "client.txt")) as f:
+        text = f.read()
+    print(text)
+    check("client: all checks passed", "FAIL" not in text and text.count("PASS") >= 20,
+          text.count("PASS"))
+    check("firmware counted the 7 malformed frames", rep["rejected"] == "7", rep["rejected"])
+    check("firmware kept running, no fault", rep["final_state"] != "fault" and
+          rep["faults"] == "0x0", rep["final_state"])
+    lines = decode()
+    check("decoder names commands and replies",
+          count(lines, " command status-request ") >= 2 and count(lines, " reply ") >= 8)
+    check("decoder shows the malformed frames refused with a reason",
+          count(lines, "REFUSED (") >= 7, count(lines, "REFUSED ("))
+
+elif scenario == "realtime":
+    misses = int(rep["deadline_misses"])
+    tolerance = int(rep["watchdog_ticks"])
+    late = int(rep["max_late_run"])
+    print("deadline misses: %d in %d ticks; longest run without feedback: %d ticks "
+          "(watchdog tolerance %d)" % (misses, ticks, late, tolerance))
+    check("at least 10 s of 1 ms ticks", ticks >= 10000, ticks)
+    lines = decode()
+    status = [l for l in lines if " firmware status " in l]
+    check("status frames report the deadline-miss count",
+          len(status) >= ticks // 20 and all("deadline_misses=" in l for l in status),
+          len(status))
+    faults = int(rep["faults"], 16)
+    if late <= tolerance:
+        check("misses within the watchdog's tolerance: no fault, path completed",
+              faults == 0 and rep["final_state"] != "fault" and rep["completed"] == "1",
+              "%s %s" % (rep["final_state"], rep["faults"]))
+    else:
+        check("feedback gap beyond the watchdog's tolerance: watchdog fault latched",
+              rep["final_state"] == "fault" and (faults & 0x80) != 0,
+              "%s %s" % (rep["final_state"], rep["faults"]))
+    p = subprocess.run([fw, "--merge", out, "--quiet"], capture_output=True, text=True)
+    check("rows merge", p.returncode == 0, p.stderr.strip())
+else:
+    check("known scenario", False, scenario)
+
+print("%d failed" % len(failures))
+sys.exit(1 if failures else 0)
