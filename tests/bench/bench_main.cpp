@@ -25,6 +25,7 @@
 #include "ffdrive/control/controller.hpp"
 #include "ffdrive/control/setup.hpp"
 #include "ffdrive/fixed/fixed.hpp"
+#include "ffdrive/math.hpp"
 #include "ffdrive/robot/description.hpp"
 #include "ffdrive/robot/ik.hpp"
 #include "ffdrive/robot/kinematics.hpp"
@@ -181,6 +182,34 @@ void BM_Gravity_ffdrive_double(benchmark::State& st) {
     const auto& g = robot::gravity(model, data, s.q[i]);
     benchmark::DoNotOptimize(g.data());
     benchmark::ClobberMemory();
+    i = (i + 1) % kNumStates;
+  }
+}
+
+// Diagnostics that explain the RNEA's cost (not goals): the twelve sin/cos of the link
+// rotations (KDL pays them too) and the six smooth-sign friction terms (KDL and Simbody have
+// none; ours runs them even with zero coefficients).
+void BM_SinCos6_double(benchmark::State& st) {
+  const StatesS<double>& s = states_as<double>();
+  std::size_t i = 0;
+  for (auto _ : st) {
+    double acc = 0.0;
+    for (Eigen::Index j = 0; j < 6; ++j)
+      acc += math::sin(s.q[i](j)) + math::cos(s.q[i](j));
+    benchmark::DoNotOptimize(acc);
+    i = (i + 1) % kNumStates;
+  }
+}
+
+void BM_Friction6_ffdrive_double(benchmark::State& st) {
+  const auto& m = rigid_model<double>();
+  const StatesS<double>& s = states_as<double>();
+  std::size_t i = 0;
+  for (auto _ : st) {
+    double acc = 0.0;
+    for (Eigen::Index j = 0; j < 6; ++j)
+      acc += robot::friction_torque(m, j, s.qd[i](j));
+    benchmark::DoNotOptimize(acc);
     i = (i + 1) % kNumStates;
   }
 }
@@ -461,6 +490,8 @@ BENCHMARK(BM_Tick_gravity_fixed);
 BENCHMARK(BM_Tick_complete_fixed);
 BENCHMARK(BM_Difference5);
 BENCHMARK(BM_Ik);
+BENCHMARK(BM_SinCos6_double);
+BENCHMARK(BM_Friction6_ffdrive_double);
 
 // ---- agreement checks before timing ---------------------------------------------------------
 
