@@ -1,0 +1,429 @@
+// The protocol path in one process: in-memory bus semantics, the firmware session and the drive
+// node over it (rigid plant for speed), the feedback watchdog, malformed frames, client
+// commands and the drive's command timeout.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+#include <vector>
+
+#include "ffdrive/can/codec.hpp"
+#include "ffdrive/hal/memory_bus.hpp"
+#include "ffdrive/sim/can_nodes.hpp"
+#include "ffdrive/sim/can_session.hpp"
+#include "ffdrive/sim/rigid_plant.hpp"
+
+using namespace ffdrive;
+using control::Fault;
+using control::State;
+
+namespace {
+
+JointVec<double> pose() {
+  JointVec<double> q;
+  q << 0.3, 0.4, 1.9, 0.2, -0.6, 0.5;
+  return q;
+}
+
+// A smooth joint move of `ticks` points (quintic blend).
+std::vector<JointVec<double>> move(int ticks) {
+  JointVec<double> d;
+  d << 0.2, -0.15, 0.1, 0.3, 0.2, -0.25;
+  std::vector<JointVec<double>> pts;
+  for (int k = 0; k < ticks; ++k) {
+    const double s = static_cast<double>(k) / (ticks - 1);
+    pts.push_back(pose() + s * s * s * (10.0 - 15.0 * s + 6.0 * s * s) * d);
+  }
+  return pts;
+}
+
+hal::CanFrame frame(const can::Frame& f) {
+  return sim::to_hal(f);
+}
+
+// A plant that does not move: fixed encoder counts (cheap ticks for long runs).
+class StillPlant final : public sim::DrivePlant {
+ public:
+  explicit StillPlant(const std::array<std::uint32_t, kNumJoints>& raw) : raw_(raw) {}
+  void set_motor_torque(const JointVec<double>& t) override { last_torque = t; }
+  void advance_1ms() override { ++steps; }
+  std::array<std::uint32_t, kNumJoints> encoders() const override { return raw_; }
+  std::uint8_t saturated_mask() const override { return 0; }
+  void record(sim::LogRow& row) const override { row.time_s = static_cast<double>(steps) * 1e-3; }
+  JointVec<double> last_torque = JointVec<double>::Zero();
+  std::uint64_t steps = 0;
+
+ private:
+  std::array<std::uint32_t, kNumJoints> raw_;
+};
+
+// Bus, drive on a still plant at pose(), firmware session in command mode (enabled at boot).
+struct StillRig {
+  hal::MemoryBus bus;
+  hal::CanPort* fw_port = bus.open();
+  hal::CanPort* drive_port = bus.open();
+  hal::MemoryBus::Port* client = bus.open();
+  sim::RigidPlant counts{robot::nominal()};
+  std::unique_ptr<StillPlant> plant;
+  std::unique_ptr<sim::DriveNode> drive;
+  std::unique_ptr<sim::FirmwareSession<float>> fw;
+  sim::LockstepCycles cycles;
+
+  explicit StillRig(sim::SessionConfig sc = {}) {
+    counts.reset(pose());
+    plant = std::make_unique<StillPlant>(counts.encoder_raw());
+    drive = std::make_unique<sim::DriveNode>(*drive_port, *plant);
+    sc.scripted = false;
+    sc.record_rows = false;
+    fw = std::make_unique<sim::FirmwareSession<float>>(
+        *fw_port, robot::nominal(), std::vector<JointVec<double>>{pose()}, sc, pose());
+  }
+  // One lockstep tick; returns whether the feedback came.
+  bool tick() {
+    fw->begin_tick();
+    drive->service();
+    fw->drain();
+    const bool got = fw->feedback_ready();
+    cycles.cycles += 1000;
+    fw->finish_tick(cycles);
+    return got;
+  }
+  void drain_client() {
+    hal::CanFrame h;
+    while (client->receive(h) == hal::CanStatus::kOk) {
+    }
+  }
+};
+
+}  // namespace
+
+TEST(MemoryBus, BroadcastsToOthersInOrderAndCountsOverflow) {
+  hal::MemoryBus bus;
+  auto* a = bus.open();
+  auto* b = bus.open();
+  auto* c = bus.open();
+  hal::CanFrame f;
+  for (std::uint32_t i = 0; i < 3; ++i) {
+    f.id = 0x100 + i;
+    ASSERT_EQ(a->send(f), hal::CanStatus::kOk);
+  }
+  EXPECT_EQ(a->pending(), 0u);  // never back to the sender
+  for (auto* p : {b, c}) {
+    for (std::uint32_t i = 0; i < 3; ++i) {
+      ASSERT_EQ(p->receive(f), hal::CanStatus::kOk);
+      EXPECT_EQ(f.id, 0x100 + i);
+    }
+    EXPECT_EQ(p->receive(f), hal::CanStatus::kWouldBlock);
+  }
+  for (std::size_t i = 0; i < hal::MemoryBus::kQueueFrames + 5; ++i)
+    a->send(f);
+  EXPECT_EQ(b->pending(), hal::MemoryBus::kQueueFrames);
+  EXPECT_EQ(b->overflows(), 5u);
+  bus.set_up(false);
+  EXPECT_EQ(a->send(f), hal::CanStatus::kNetworkDown);
+  bus.set_up(true);
+  f.len = 9;
+  f.fd = false;
+  EXPECT_EQ(a->send(f), hal::CanStatus::kError);  // a classic frame cannot carry 9 bytes
+  EXPECT_NE(bus.open(), nullptr);                 // fourth port
+  EXPECT_EQ(bus.open(), nullptr);                 // no fifth
+}
+
+// The whole protocol on a rigid plant: the run completes, is deterministic, and every command
+// frame carries target + offset = the controller's saturated motor torque.
+TEST(CanSession, ScriptedRunOverTheMemoryBus) {
+  sim::BusRunConfig cfg;
+  cfg.rigid_plant = true;
+  cfg.session.settle_s = 0.05;
+  cfg.session.after_stop_s = 0.1;
+  const auto pts = move(400);
+  const sim::BusRunResult a = sim::run_over_memory_bus(pts, cfg);
+  ASSERT_TRUE(a.ok) << a.message;
+  EXPECT_TRUE(a.completed);
+  EXPECT_EQ(a.session.rejects.total, 0u);
+  EXPECT_EQ(a.session.feedback_late, 0u);
+  EXPECT_EQ(a.drive.commands, a.drive.syncs);
+  EXPECT_EQ(a.drive.held_ticks, 0u);
+  EXPECT_EQ(a.log.size(), a.session.ticks);
+  // 1 + settle (50) + path (400 + the 2-tick lookahead) + after (100).
+  EXPECT_NEAR(static_cast<double>(a.log.size()), 1 + 50 + 402 + 100, 2.0);
+  double max_err = 0.0;
+  for (const auto& r : a.log)
+    max_err = std::max(max_err, (r.q_ref_rad - r.q_meas_rad).cwiseAbs().maxCoeff());
+  EXPECT_LT(max_err, 0.01);  // tracks on the perfect-model plant
+  const sim::BusRunResult b = sim::run_over_memory_bus(pts, cfg);
+  ASSERT_EQ(b.log.size(), a.log.size());
+  for (std::size_t i = 0; i < a.log.size(); ++i) {
+    ASSERT_EQ(a.log[i].tau_command_Nm, b.log[i].tau_command_Nm) << "tick " << i;
+    ASSERT_EQ(a.log[i].q_meas_rad, b.log[i].q_meas_rad) << "tick " << i;
+  }
+}
+
+TEST(CanSession, CommandFramesCarryTheSplitTorque) {
+  StillRig rig;
+  rig.drain_client();
+  for (int i = 0; i < 50; ++i)
+    ASSERT_TRUE(rig.tick());
+  ASSERT_EQ(rig.fw->controller().state(), State::kHolding);
+  // The last RPDO on the bus, seen by the client port.
+  hal::CanFrame h;
+  can::DriveCommand last;
+  bool seen = false;
+  while (rig.client->receive(h) == hal::CanStatus::kOk) {
+    if (h.id == can::kDriveCommandId) {
+      ASSERT_EQ(can::decode(sim::from_hal(h), last), can::Reject::kNone);
+      seen = true;
+    }
+  }
+  ASSERT_TRUE(seen);
+  EXPECT_EQ(last.controlword, can::kCwEnableOperation);
+  const auto& st = rig.fw->controller().status();
+  const auto& cfg = rig.fw->controller().config();
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    const auto i = static_cast<Eigen::Index>(j);
+    const double motor = static_cast<double>(st.torque.command(i) / cfg.gear_ratio(i));
+    const double ff = static_cast<double>((st.torque.gravity(i) + st.torque.inertial(i) +
+                                           st.torque.coriolis(i) + st.torque.friction(i)) /
+                                          cfg.gear_ratio(i));
+    EXPECT_NEAR(last.target_torque_uNm[j] + last.torque_offset_uNm[j], motor * 1e6, 2.0) << j;
+    EXPECT_NEAR(last.torque_offset_uNm[j], ff * 1e6, 1.0) << j;
+    // The drive applied exactly target + offset.
+    EXPECT_DOUBLE_EQ(rig.plant->last_torque(i),
+                     static_cast<double>(static_cast<std::int64_t>(last.target_torque_uNm[j]) +
+                                         last.torque_offset_uNm[j]) *
+                         1e-6);
+  }
+}
+
+// No feedback: the watchdog latches after its tolerance, even while commands arrive every tick
+// (only the drive's feedback for the current SYNC feeds it).
+TEST(CanSession, WatchdogFiresWhenOnlyNonMotionFramesArrive) {
+  StillRig rig;
+  for (int i = 0; i < 20; ++i)
+    ASSERT_TRUE(rig.tick());
+  ASSERT_EQ(rig.fw->controller().state(), State::kHolding);
+  const std::uint32_t t_wd = rig.fw->controller().config().watchdog_ticks;
+  rig.bus.drop_id(can::kDriveFeedbackId);
+  std::uint32_t fired_after = 0;
+  for (std::uint32_t k = 1; k <= 2 * t_wd; ++k) {
+    can::Frame f;
+    ASSERT_EQ(
+        can::encode(can::Command{can::CommandCode::kStatusRequest, static_cast<std::uint8_t>(k), 0},
+                    f),
+        can::Reject::kNone);
+    rig.client->send(frame(f));
+    EXPECT_FALSE(rig.tick());
+    if (fired_after == 0 && (rig.fw->controller().status().faults & bits(Fault::kWatchdog)) != 0u)
+      fired_after = k;
+  }
+  EXPECT_EQ(rig.fw->controller().state(), State::kFault);
+  EXPECT_GE(fired_after, t_wd);
+  EXPECT_LE(fired_after, t_wd + 1);  // "fault by T_wd + 1 tick"
+  EXPECT_EQ(rig.fw->stats().commands, 2 * t_wd);
+}
+
+// Feedback at 0.7·T_wd (13 of every 14 feedback frames lost) for 10^5 ticks: no trip.
+TEST(CanSession, FeedbackAtSevenTenthsOfTheWatchdogNeverTrips) {
+  StillRig rig;
+  for (int i = 0; i < 20; ++i)
+    ASSERT_TRUE(rig.tick());
+  ASSERT_EQ(rig.fw->controller().state(), State::kHolding);
+  const std::uint32_t every = rig.fw->controller().config().watchdog_ticks * 7 / 10;
+  for (std::uint32_t k = 0; k < 100'000; ++k) {
+    rig.bus.drop_id(k % every == 0 ? 0xFFFFFFFFu : can::kDriveFeedbackId);
+    rig.tick();
+    rig.drain_client();
+  }
+  EXPECT_EQ(rig.fw->controller().state(), State::kHolding);
+  EXPECT_EQ(rig.fw->controller().status().faults, 0u);
+  EXPECT_GT(rig.fw->stats().feedback_late, 90'000u);
+}
+
+// Malformed frames: refused by reason, counted, one EMCY per tick at most, never a setpoint.
+TEST(CanSession, MalformedFramesAreCountedAndIgnored) {
+  StillRig rig;
+  for (int i = 0; i < 10; ++i)
+    ASSERT_TRUE(rig.tick());
+  rig.drain_client();
+  can::Frame good;
+  ASSERT_EQ(can::encode(can::Command{can::CommandCode::kDisable, 1, 0}, good), can::Reject::kNone);
+  can::Frame short_cmd = good;
+  short_cmd.len = 7;
+  can::Frame reserved = good;
+  reserved.data[5] = 1;
+  can::Frame unknown;
+  unknown.id = 0x123;
+  unknown.len = 2;
+  // A well-formed feedback for a SYNC long gone, with wild positions: stale, never used.
+  can::DriveFeedback old;
+  old.sync_counter = 3;
+  old.position_counts = {1u << 30, 1u << 30, 1u << 30, 1u << 30, 1u << 30, 1u << 30};
+  can::Frame stale;
+  ASSERT_EQ(can::encode(old, stale), can::Reject::kNone);
+  can::Frame fb_classic = stale;  // the feedback id as a classic 8-byte frame
+  fb_classic.fd = false;
+  fb_classic.len = 8;
+
+  const JointVec<float> q_before = rig.fw->controller().status().q_rad;
+  for (const can::Frame* f : {&short_cmd, &reserved, &unknown, &fb_classic})
+    rig.client->send(frame(*f));
+  rig.tick();
+  rig.client->send(frame(stale));  // arrives after this tick's feedback
+  rig.tick();
+  const auto& s = rig.fw->stats();
+  EXPECT_EQ(s.rejects.total, 4u);
+  EXPECT_EQ(s.rejects.by_reason[static_cast<std::size_t>(can::Reject::kWrongLength)], 1u);
+  EXPECT_EQ(s.rejects.by_reason[static_cast<std::size_t>(can::Reject::kReservedNonZero)], 1u);
+  EXPECT_EQ(s.rejects.by_reason[static_cast<std::size_t>(can::Reject::kUnknownId)], 1u);
+  EXPECT_EQ(s.rejects.by_reason[static_cast<std::size_t>(can::Reject::kWrongFormat)], 1u);
+  EXPECT_EQ(s.stale_feedback, 1u);
+  EXPECT_EQ(s.commands, 0u);  // the refused disable never ran
+  EXPECT_EQ(rig.fw->controller().state(), State::kHolding);
+  EXPECT_LT((rig.fw->controller().status().q_rad - q_before).cwiseAbs().maxCoeff(), 1e-6f);
+  int emcy = 0, replies = 0;
+  hal::CanFrame h;
+  while (rig.client->receive(h) == hal::CanStatus::kOk) {
+    emcy += h.id == can::emcy_id(can::kFirmwareNode) ? 1 : 0;
+    replies += h.id == can::kFwReplyId ? 1 : 0;
+  }
+  EXPECT_EQ(emcy, 1);  // four bad frames in one tick: one EMCY
+  EXPECT_EQ(replies, 0);
+}
+
+TEST(CanSession, ClientCommandsGetTheirReplies) {
+  sim::SessionConfig sc;
+  sc.auto_enable = false;
+  StillRig rig(sc);
+  for (int i = 0; i < 5; ++i)
+    rig.tick();
+  rig.drain_client();
+  auto ask = [&](can::CommandCode c, std::uint8_t token, std::uint8_t arg = 0) {
+    can::Frame f;
+    EXPECT_EQ(can::encode(can::Command{c, token, arg}, f), can::Reject::kNone);
+    rig.client->send(frame(f));
+    rig.tick();
+    hal::CanFrame h;
+    can::Reply r;
+    while (rig.client->receive(h) == hal::CanStatus::kOk) {
+      if (h.id == can::kFwReplyId && can::decode(sim::from_hal(h), r) == can::Reject::kNone &&
+          r.token == token)
+        return r;
+    }
+    ADD_FAILURE() << "no reply to token " << static_cast<int>(token);
+    return can::Reply{};
+  };
+  can::Reply r = ask(can::CommandCode::kStatusRequest, 1);
+  EXPECT_EQ(r.result, can::kResultAccepted);
+  EXPECT_EQ(r.state, static_cast<std::uint8_t>(State::kDisabled));
+  r = ask(can::CommandCode::kStart, 2);
+  EXPECT_EQ(r.result, static_cast<std::uint8_t>(control::Refusal::kWrongState));
+  r = ask(can::CommandCode::kSetMethod, 3, 0);
+  EXPECT_EQ(r.result, can::kResultAccepted);
+  r = ask(can::CommandCode::kEnable, 4);
+  EXPECT_EQ(r.result, can::kResultAccepted);
+  EXPECT_EQ(r.state, static_cast<std::uint8_t>(State::kHolding));
+  EXPECT_EQ(r.statusword & (can::sw::kOperationEnabled | can::sw::kVoltageEnabled),
+            can::sw::kOperationEnabled | can::sw::kVoltageEnabled);
+  r = ask(can::CommandCode::kClearFault, 5);
+  EXPECT_EQ(r.result, static_cast<std::uint8_t>(control::Refusal::kWrongState));
+  r = ask(can::CommandCode::kDisable, 6);
+  EXPECT_EQ(r.result, can::kResultAccepted);
+  EXPECT_EQ(r.state, static_cast<std::uint8_t>(State::kDisabled));
+}
+
+// The drive alone: SYNCs without commands hold the last torque, then remove it (a latched
+// drive fault, reported in the statusword) until a fault reset.
+TEST(CanDrive, CommandTimeoutRemovesTorqueUntilReset) {
+  hal::MemoryBus bus;
+  auto* master = bus.open();
+  auto* drive_port = bus.open();
+  StillPlant plant({});
+  sim::DriveNodeConfig dc;
+  dc.command_timeout_syncs = 5;
+  sim::DriveNode drive(*drive_port, plant, dc);
+  std::uint8_t counter = 0;
+  auto sync = [&]() {
+    counter = can::next_sync_counter(counter);
+    can::Frame f;
+    ASSERT_EQ(can::encode(can::Sync{counter}, f), can::Reject::kNone);
+    master->send(frame(f));
+    drive.service();
+  };
+  auto command = [&](std::int32_t target_uNm, std::uint16_t cw) {
+    can::DriveCommand c;
+    c.sync_counter = counter;
+    c.controlword = cw;
+    c.target_torque_uNm.fill(target_uNm);
+    can::Frame f;
+    ASSERT_EQ(can::encode(c, f), can::Reject::kNone);
+    master->send(frame(f));
+    drive.service();
+  };
+  sync();
+  command(250000, can::kCwEnableOperation);
+  EXPECT_DOUBLE_EQ(plant.last_torque(0), 0.25);
+  // The first SYNC closes the commanded period; the next five find no command: held.
+  for (int i = 0; i < 6; ++i) {
+    sync();
+    EXPECT_DOUBLE_EQ(plant.last_torque(0), 0.25) << i;
+  }
+  EXPECT_FALSE(drive.fault());
+  EXPECT_EQ(drive.stats().held_ticks, 5u);
+  sync();  // the sixth period without a command: torque off
+  EXPECT_TRUE(drive.fault());
+  EXPECT_DOUBLE_EQ(plant.last_torque(0), 0.0);
+  EXPECT_EQ(drive.stats().timeouts, 1u);
+  command(250000, can::kCwEnableOperation);  // still latched
+  EXPECT_DOUBLE_EQ(plant.last_torque(0), 0.0);
+  sync();
+  command(0, can::kCwFaultReset);
+  EXPECT_FALSE(drive.fault());
+  sync();
+  command(100000, can::kCwEnableOperation);
+  EXPECT_DOUBLE_EQ(plant.last_torque(0), 0.1);
+  // A command for an old SYNC is stale, a malformed one refused and counted.
+  can::DriveCommand old;
+  old.sync_counter = static_cast<std::uint8_t>(counter == 1 ? 240 : counter - 1);
+  can::Frame f;
+  ASSERT_EQ(can::encode(old, f), can::Reject::kNone);
+  master->send(frame(f));
+  f.len = 48;
+  master->send(frame(f));
+  drive.service();
+  EXPECT_EQ(drive.stats().stale_commands, 1u);
+  EXPECT_EQ(drive.stats().rejects.total, 1u);
+  EXPECT_DOUBLE_EQ(plant.last_torque(0), 0.1);
+}
+
+TEST(CanRows, ExactFilesRoundTripAndMerge) {
+  sim::Log a(3), p(3);
+  for (std::size_t i = 0; i < 3; ++i) {
+    a[i].q_ref_rad.setConstant(0.1 * static_cast<double>(i) + 1e-17);
+    a[i].tau_command_Nm(2) = -std::nextafter(1.0, 2.0);
+    a[i].state = 3;
+    a[i].fault_code = 0x21;
+    p[i].time_s = 1e-3 * static_cast<double>(i);
+    p[i].tool_accel_m_s2 << 1.0 / 3.0, -2.0 / 7.0, 9.81;
+    p[i].saturated[4] = true;
+  }
+  const std::string dir = ::testing::TempDir();
+  ASSERT_TRUE(sim::write_rows_exact(dir + "/c.txt", a, sim::RowHalf::kController));
+  ASSERT_TRUE(sim::write_rows_exact(dir + "/p.txt", p, sim::RowHalf::kPlant));
+  sim::Log a2, p2, m;
+  std::string err;
+  ASSERT_TRUE(sim::read_rows_exact(dir + "/c.txt", a2, sim::RowHalf::kController, err)) << err;
+  ASSERT_TRUE(sim::read_rows_exact(dir + "/p.txt", p2, sim::RowHalf::kPlant, err)) << err;
+  EXPECT_FALSE(sim::read_rows_exact(dir + "/p.txt", a2, sim::RowHalf::kController, err));
+  ASSERT_TRUE(sim::merge_rows(a2, p2, m, err)) << err;
+  ASSERT_EQ(m.size(), 3u);
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_EQ(m[i].q_ref_rad, a[i].q_ref_rad);  // bit-exact
+    EXPECT_EQ(m[i].tau_command_Nm, a[i].tau_command_Nm);
+    EXPECT_EQ(m[i].tool_accel_m_s2, p[i].tool_accel_m_s2);
+    EXPECT_EQ(m[i].time_s, p[i].time_s);
+    EXPECT_TRUE(m[i].saturated[4]);
+    EXPECT_EQ(m[i].fault_code, 0x21);
+  }
+  p2.pop_back();
+  EXPECT_FALSE(sim::merge_rows(a2, p2, m, err));
+}

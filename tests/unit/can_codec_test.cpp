@@ -1,0 +1,493 @@
+// The CAN frame codec (core): round trips, every refusal rule, scaled torques against NaN/Inf/
+// huge/denormal inputs, random and mutated frames into every decoder, sequence counters, and
+// the bus-load function against hand-counted frames.
+#include <gtest/gtest.h>
+
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <random>
+
+#include "ffdrive/can/budget.hpp"
+#include "ffdrive/can/bus_load.hpp"
+#include "ffdrive/can/codec.hpp"
+
+using namespace ffdrive;
+using namespace ffdrive::can;
+
+namespace {
+
+DriveCommand sample_command() {
+  DriveCommand c;
+  c.seq = 0xBEEF;
+  c.sync_counter = 17;
+  c.controlword = kCwEnableOperation;
+  c.target_torque_uNm = {1, -2, 300000, -kMaxTorque_uNm, kMaxTorque_uNm, 0};
+  c.torque_offset_uNm = {-7, 8, -9, 10, 123456, -654321};
+  return c;
+}
+
+DriveFeedback sample_feedback() {
+  DriveFeedback f;
+  f.seq = 65535;
+  f.sync_counter = 240;
+  f.statusword = 0x1237;
+  f.saturated_mask = 0x2A;
+  f.position_counts = {0u, 1u, 0x7FFFFFFFu, 0x80000000u, 0xFFFFFFFFu, 123456789u};
+  return f;
+}
+
+}  // namespace
+
+TEST(CanCodec, RoundTripsEveryMessage) {
+  Frame f;
+  {
+    const DriveCommand c = sample_command();
+    ASSERT_EQ(encode(c, f), Reject::kNone);
+    EXPECT_EQ(f.id, 0x201u);
+    EXPECT_EQ(f.len, 64);
+    EXPECT_TRUE(f.fd);
+    // Little-endian on the wire: seq 0xBEEF -> EF BE; target[2] = 300000 = 0x000493E0.
+    EXPECT_EQ(f.data[0], 0xEF);
+    EXPECT_EQ(f.data[1], 0xBE);
+    EXPECT_EQ(f.data[16], 0xE0);
+    EXPECT_EQ(f.data[17], 0x93);
+    EXPECT_EQ(f.data[18], 0x04);
+    EXPECT_EQ(f.data[19], 0x00);
+    DriveCommand d;
+    ASSERT_EQ(decode(f, d), Reject::kNone);
+    EXPECT_EQ(d.seq, c.seq);
+    EXPECT_EQ(d.sync_counter, c.sync_counter);
+    EXPECT_EQ(d.controlword, c.controlword);
+    EXPECT_EQ(d.target_torque_uNm, c.target_torque_uNm);
+    EXPECT_EQ(d.torque_offset_uNm, c.torque_offset_uNm);
+  }
+  {
+    const DriveFeedback c = sample_feedback();
+    ASSERT_EQ(encode(c, f), Reject::kNone);
+    EXPECT_EQ(f.id, 0x181u);
+    EXPECT_EQ(f.len, 32);
+    DriveFeedback d;
+    ASSERT_EQ(decode(f, d), Reject::kNone);
+    EXPECT_EQ(d.seq, c.seq);
+    EXPECT_EQ(d.sync_counter, 240);
+    EXPECT_EQ(d.statusword, c.statusword);
+    EXPECT_EQ(d.saturated_mask, c.saturated_mask);
+    EXPECT_EQ(d.position_counts, c.position_counts);
+  }
+  {
+    Sync d;
+    ASSERT_EQ(encode(Sync{240}, f), Reject::kNone);
+    EXPECT_EQ(f.id, 0x080u);
+    EXPECT_FALSE(f.fd);
+    ASSERT_EQ(decode(f, d), Reject::kNone);
+    EXPECT_EQ(d.counter, 240);
+  }
+  {
+    FwStatus s;
+    s.seq = 3;
+    s.state = 5;
+    s.method = 2;
+    s.statusword = 0x0208;
+    s.last_refusal = 6;
+    s.saturated_mask = 0x3F;
+    s.faults = 0x1FF;
+    s.tick = 0xFFFFFFFFu;
+    s.bad_frames = 65535;
+    s.deadline_misses = 83;
+    ASSERT_EQ(encode(s, f), Reject::kNone);
+    EXPECT_EQ(f.id, 0x190u);
+    FwStatus d;
+    ASSERT_EQ(decode(f, d), Reject::kNone);
+    EXPECT_EQ(d.tick, s.tick);
+    EXPECT_EQ(d.faults, s.faults);
+    EXPECT_EQ(d.deadline_misses, 83);
+  }
+  {
+    Command c{CommandCode::kSetMethod, 42, 2};
+    ASSERT_EQ(encode(c, f), Reject::kNone);
+    EXPECT_EQ(f.id, 0x610u);
+    EXPECT_EQ(f.len, 8);
+    Command d;
+    ASSERT_EQ(decode(f, d), Reject::kNone);
+    EXPECT_EQ(d.code, CommandCode::kSetMethod);
+    EXPECT_EQ(d.token, 42);
+    EXPECT_EQ(d.argument, 2);
+    f.fd = true;  // a command may come as an 8-byte FD frame too
+    EXPECT_EQ(decode(f, d), Reject::kNone);
+  }
+  {
+    Reply r{3, 9, 2, 2, 0x0637, 0x0021};
+    ASSERT_EQ(encode(r, f), Reject::kNone);
+    EXPECT_EQ(f.id, 0x590u);
+    Reply d;
+    ASSERT_EQ(decode(f, d), Reject::kNone);
+    EXPECT_EQ(d.statusword, 0x0637);
+    EXPECT_EQ(d.faults, 0x0021);
+  }
+  {
+    Emcy e{kEmcyCommunication, 0x11, static_cast<std::uint8_t>(Reject::kWrongLength), 0x181, 7};
+    ASSERT_EQ(encode(kFirmwareNode, e, f), Reject::kNone);
+    EXPECT_EQ(f.id, 0x090u);
+    Emcy d;
+    ASSERT_EQ(decode(f, kFirmwareNode, d), Reject::kNone);
+    EXPECT_EQ(d.frame_id, 0x181);
+    EXPECT_EQ(d.count, 7);
+  }
+  {
+    Heartbeat d;
+    ASSERT_EQ(encode(kDriveNode, Heartbeat{kHbOperational}, f), Reject::kNone);
+    EXPECT_EQ(f.id, 0x701u);
+    ASSERT_EQ(decode(f, kDriveNode, d), Reject::kNone);
+    EXPECT_EQ(d.state, kHbOperational);
+  }
+  {
+    Nmt d;
+    ASSERT_EQ(encode(Nmt{kNmtStop, 0}, f), Reject::kNone);
+    EXPECT_EQ(f.id, 0x000u);
+    ASSERT_EQ(decode(f, d), Reject::kNone);
+    EXPECT_EQ(d.command, kNmtStop);
+  }
+}
+
+// Each rule refuses with its own reason, and a refused frame never changes the output.
+TEST(CanCodec, EveryRuleRefusesWithItsReason) {
+  Frame good;
+  ASSERT_EQ(encode(sample_command(), good), Reject::kNone);
+  const DriveCommand untouched{};
+  auto refuse = [&](Frame f, Reject expected) {
+    DriveCommand out{};
+    EXPECT_EQ(decode(f, out), expected) << to_string(expected);
+    EXPECT_EQ(out.target_torque_uNm, untouched.target_torque_uNm);
+    EXPECT_EQ(out.seq, untouched.seq);
+  };
+  Frame f = good;
+  f.id = 0x202;
+  refuse(f, Reject::kUnknownId);
+  f = good;
+  f.fd = false;
+  refuse(f, Reject::kWrongFormat);
+  f = good;
+  f.len = 48;
+  refuse(f, Reject::kWrongLength);
+  for (std::size_t at : {3u, 6u, 7u, 56u, 63u}) {
+    f = good;
+    f.data[at] = 1;
+    refuse(f, Reject::kReservedNonZero);
+  }
+  f = good;
+  f.data[2] = 0;
+  refuse(f, Reject::kBadCounter);
+  f.data[2] = 241;
+  refuse(f, Reject::kBadCounter);
+  f = good;
+  put_u16(f, 4, 0x0001);
+  refuse(f, Reject::kBadControlword);
+  f = good;
+  put_i32(f, 8, kMaxTorque_uNm + 1);
+  refuse(f, Reject::kTorqueOutOfRange);
+  f = good;
+  put_i32(f, 52, INT32_MIN);
+  refuse(f, Reject::kTorqueOutOfRange);
+
+  // Encoders refuse what the decoder would refuse: nothing bad reaches the wire.
+  DriveCommand c = sample_command();
+  c.controlword = 0x1234;
+  EXPECT_EQ(encode(c, f), Reject::kBadControlword);
+  c = sample_command();
+  c.torque_offset_uNm[5] = -kMaxTorque_uNm - 1;
+  EXPECT_EQ(encode(c, f), Reject::kTorqueOutOfRange);
+  c = sample_command();
+  c.sync_counter = 0;
+  EXPECT_EQ(encode(c, f), Reject::kBadCounter);
+
+  DriveFeedback fb = sample_feedback();
+  ASSERT_EQ(encode(fb, f), Reject::kNone);
+  Frame g = f;
+  g.data[6] = 0x40;  // saturated bit of a seventh joint
+  DriveFeedback out;
+  EXPECT_EQ(decode(g, out), Reject::kBadMask);
+  g = f;
+  g.data[7] = 9;
+  EXPECT_EQ(decode(g, out), Reject::kReservedNonZero);
+  g = f;
+  g.len = 24;
+  EXPECT_EQ(decode(g, out), Reject::kWrongLength);
+
+  Command cmd;
+  Frame k;
+  ASSERT_EQ(encode(Command{CommandCode::kEnable, 1, 0}, k), Reject::kNone);
+  Frame bad = k;
+  bad.data[0] = 0x55;
+  EXPECT_EQ(decode(bad, cmd), Reject::kUnknownCommand);
+  bad = k;
+  bad.data[0] = 0;
+  EXPECT_EQ(decode(bad, cmd), Reject::kUnknownCommand);
+  bad = k;
+  bad.data[2] = 1;  // enable takes no argument
+  EXPECT_EQ(decode(bad, cmd), Reject::kBadArgument);
+  bad = k;
+  bad.data[0] = 5;
+  bad.data[2] = 3;  // method 3 does not exist
+  EXPECT_EQ(decode(bad, cmd), Reject::kBadArgument);
+  bad = k;
+  bad.data[7] = 1;
+  EXPECT_EQ(decode(bad, cmd), Reject::kReservedNonZero);
+  bad = k;
+  bad.len = 7;
+  EXPECT_EQ(decode(bad, cmd), Reject::kWrongLength);
+  EXPECT_EQ(encode(Command{static_cast<CommandCode>(9), 0, 0}, k), Reject::kUnknownCommand);
+
+  Sync s;
+  Frame sf;
+  ASSERT_EQ(encode(Sync{1}, sf), Reject::kNone);
+  sf.len = 0;
+  EXPECT_EQ(decode(sf, s), Reject::kWrongLength);
+  EXPECT_EQ(encode(Sync{0}, sf), Reject::kBadCounter);
+
+  Nmt n;
+  Frame nf;
+  ASSERT_EQ(encode(Nmt{kNmtStart, 1}, nf), Reject::kNone);
+  nf.data[0] = 0x55;
+  EXPECT_EQ(decode(nf, n), Reject::kBadNmt);
+
+  Heartbeat hb;
+  Frame hf;
+  ASSERT_EQ(encode(kDriveNode, Heartbeat{kHbBootUp}, hf), Reject::kNone);
+  hf.data[0] = 0x42;
+  EXPECT_EQ(decode(hf, kDriveNode, hb), Reject::kBadArgument);
+  EXPECT_EQ(decode(hf, kFirmwareNode, hb), Reject::kUnknownId);
+}
+
+TEST(CanCodec, TorqueScalingRefusesNonFiniteAndHuge) {
+  std::int32_t v = 99;
+  EXPECT_EQ(torque_to_uNm(std::numeric_limits<float>::quiet_NaN(), v), Reject::kNonFinite);
+  EXPECT_EQ(torque_to_uNm(std::numeric_limits<double>::infinity(), v), Reject::kNonFinite);
+  EXPECT_EQ(torque_to_uNm(-std::numeric_limits<float>::infinity(), v), Reject::kNonFinite);
+  EXPECT_EQ(torque_to_uNm(1e30f, v), Reject::kTorqueOutOfRange);
+  EXPECT_EQ(torque_to_uNm(-20.000001, v), Reject::kTorqueOutOfRange);
+  EXPECT_EQ(v, 99);  // refused: untouched
+  ASSERT_EQ(torque_to_uNm(std::numeric_limits<float>::denorm_min(), v), Reject::kNone);
+  EXPECT_EQ(v, 0);
+  ASSERT_EQ(torque_to_uNm(20.0, v), Reject::kNone);
+  EXPECT_EQ(v, kMaxTorque_uNm);
+  ASSERT_EQ(torque_to_uNm(-1.2345675, v), Reject::kNone);
+  EXPECT_EQ(v, -1234568);  // rounds to nearest (half away from zero)
+  EXPECT_DOUBLE_EQ(uNm_to_Nm<double>(-1234568), -1.234568);
+}
+
+// 10^6 generated float bit patterns per sign (NaN, ±Inf, denormals, huge, ordinary): either
+// refused with the right reason or encoded within half a µN·m.
+TEST(CanCodec, TorqueScalingOnGeneratedFloats) {
+  std::mt19937 rng(7);
+  int refused_nonfinite = 0, refused_range = 0, ok = 0;
+  for (int i = 0; i < 1'000'000; ++i) {
+    const float x = std::bit_cast<float>(static_cast<std::uint32_t>(rng()));
+    std::int32_t v = 0;
+    const Reject r = torque_to_uNm(x, v);
+    if (!std::isfinite(x)) {
+      ASSERT_EQ(r, Reject::kNonFinite);
+      ++refused_nonfinite;
+    } else if (std::abs(static_cast<double>(x)) * 1e6 > kMaxTorque_uNm) {
+      ASSERT_EQ(r, Reject::kTorqueOutOfRange);
+      ++refused_range;
+    } else {
+      ASSERT_EQ(r, Reject::kNone);
+      ASSERT_LE(std::abs(static_cast<double>(v) - static_cast<double>(x) * 1e6), 0.5);
+      ++ok;
+    }
+  }
+  // Random bit patterns: ~0.4 % non-finite, most are huge or tiny.
+  EXPECT_GT(refused_nonfinite, 1000);
+  EXPECT_GT(refused_range, 1000);
+  EXPECT_GT(ok, 1000);
+}
+
+namespace {
+
+// Decodes `f` as whatever its id says; on acceptance re-encodes and compares bytes.
+void check_canonical(const Frame& f) {
+  Frame g;
+  switch (f.id) {
+    case kSyncId: {
+      Sync m;
+      if (decode(f, m) == Reject::kNone) {
+        ASSERT_EQ(encode(m, g), Reject::kNone);
+        ASSERT_EQ(std::memcmp(g.data.data(), f.data.data(), f.len), 0);
+      }
+      break;
+    }
+    case kDriveFeedbackId: {
+      DriveFeedback m;
+      if (decode(f, m) == Reject::kNone) {
+        ASSERT_EQ(encode(m, g), Reject::kNone);
+        ASSERT_EQ(g.len, f.len);
+        ASSERT_EQ(std::memcmp(g.data.data(), f.data.data(), f.len), 0);
+      }
+      break;
+    }
+    case kDriveCommandId: {
+      DriveCommand m;
+      if (decode(f, m) == Reject::kNone) {
+        ASSERT_EQ(encode(m, g), Reject::kNone);
+        ASSERT_EQ(std::memcmp(g.data.data(), f.data.data(), f.len), 0);
+        for (std::size_t j = 0; j < kNumJoints; ++j)
+          ASSERT_TRUE(torque_in_range(m.target_torque_uNm[j]));
+      }
+      break;
+    }
+    case kFwStatusId: {
+      FwStatus m;
+      if (decode(f, m) == Reject::kNone) {
+        ASSERT_EQ(encode(m, g), Reject::kNone);
+        ASSERT_EQ(std::memcmp(g.data.data(), f.data.data(), f.len), 0);
+      }
+      break;
+    }
+    case kFwCommandId: {
+      Command m;
+      if (decode(f, m) == Reject::kNone) {
+        ASSERT_EQ(encode(m, g), Reject::kNone);
+        ASSERT_EQ(std::memcmp(g.data.data(), f.data.data(), f.len), 0);
+      }
+      break;
+    }
+    case kFwReplyId: {
+      Reply m;
+      if (decode(f, m) == Reject::kNone) {
+        ASSERT_EQ(encode(m, g), Reject::kNone);
+        ASSERT_EQ(std::memcmp(g.data.data(), f.data.data(), f.len), 0);
+      }
+      break;
+    }
+    case kNmtId: {
+      Nmt m;
+      if (decode(f, m) == Reject::kNone) {
+        ASSERT_EQ(encode(m, g), Reject::kNone);
+        ASSERT_EQ(std::memcmp(g.data.data(), f.data.data(), f.len), 0);
+      }
+      break;
+    }
+    default: {
+      Emcy e;
+      Heartbeat h;
+      if (decode(f, kFirmwareNode, e) == Reject::kNone) {
+        ASSERT_EQ(encode(kFirmwareNode, e, g), Reject::kNone);
+        ASSERT_EQ(std::memcmp(g.data.data(), f.data.data(), f.len), 0);
+      }
+      if (decode(f, kDriveNode, h) == Reject::kNone) {
+        ASSERT_EQ(encode(kDriveNode, h, g), Reject::kNone);
+        ASSERT_EQ(g.data[0], f.data[0]);
+      }
+      break;
+    }
+  }
+}
+
+}  // namespace
+
+// Random frames on every protocol id, and valid frames with one byte or the length mutated:
+// a decoder never reads out of bounds (ASan build), and whatever it accepts is canonical
+// (re-encodes to the same bytes), so no field escapes its range check.
+TEST(CanCodec, RandomAndMutatedFramesIntoEveryDecoder) {
+  const std::uint32_t ids[] = {
+      kNmtId,       kSyncId,    kDriveFeedbackId,       kDriveCommandId,         kFwStatusId,
+      kFwCommandId, kFwReplyId, emcy_id(kFirmwareNode), heartbeat_id(kDriveNode)};
+  const std::uint8_t lens[] = {0, 1, 2, 7, 8, 12, 16, 20, 24, 32, 48, 64};
+  std::mt19937 rng(11);
+  Frame valid[3];
+  ASSERT_EQ(encode(sample_command(), valid[0]), Reject::kNone);
+  ASSERT_EQ(encode(sample_feedback(), valid[1]), Reject::kNone);
+  ASSERT_EQ(encode(Command{CommandCode::kStart, 1, 0}, valid[2]), Reject::kNone);
+  for (int i = 0; i < 200'000; ++i) {
+    Frame f;
+    if (i % 2 == 0) {
+      f.id = ids[rng() % std::size(ids)];
+      f.len = lens[rng() % std::size(lens)];
+      f.fd = (rng() & 1u) != 0u;
+      for (auto& b : f.data)
+        b = static_cast<std::uint8_t>(rng());
+      // Sparse payloads pass the reserved-byte checks more often: exercise the field checks.
+      if (i % 4 == 0) {
+        for (auto& b : f.data)
+          b = (rng() % 4u == 0u) ? b : 0;
+      }
+    } else {
+      f = valid[rng() % 3];
+      f.data[rng() % 64] = static_cast<std::uint8_t>(rng());
+      if (rng() % 8 == 0)
+        f.len = lens[rng() % std::size(lens)];
+    }
+    check_canonical(f);
+    if (HasFatalFailure())
+      return;
+  }
+}
+
+TEST(CanCodec, RejectCountersSaturate) {
+  RejectCounters c;
+  c.count(Reject::kNone);
+  EXPECT_EQ(c.total, 0u);
+  c.count(Reject::kWrongLength);
+  c.count(Reject::kWrongLength);
+  EXPECT_EQ(c.by_reason[static_cast<std::size_t>(Reject::kWrongLength)], 2u);
+  c.total = UINT32_MAX;
+  c.count(Reject::kUnknownId);
+  EXPECT_EQ(c.total, UINT32_MAX);
+}
+
+TEST(CanCodec, SequenceTrackerClassifiesAcrossTheWrap) {
+  SeqTracker t;
+  EXPECT_EQ(t.observe(65534), SeqEvent::kFirst);
+  EXPECT_EQ(t.observe(65535), SeqEvent::kInOrder);
+  EXPECT_EQ(t.observe(0), SeqEvent::kInOrder);  // wraps
+  EXPECT_EQ(t.observe(0), SeqEvent::kDuplicate);
+  EXPECT_EQ(t.observe(4), SeqEvent::kGap);
+  EXPECT_EQ(t.lost, 3u);
+  EXPECT_EQ(t.observe(2), SeqEvent::kOld);  // reordered / late
+  EXPECT_EQ(t.observe(5), SeqEvent::kInOrder);
+  EXPECT_EQ(t.duplicates, 1u);
+  EXPECT_EQ(t.old, 1u);
+}
+
+TEST(CanCodec, SyncCounterRunsOneTo240) {
+  EXPECT_EQ(next_sync_counter(0), 1);
+  EXPECT_EQ(next_sync_counter(1), 2);
+  EXPECT_EQ(next_sync_counter(239), 240);
+  EXPECT_EQ(next_sync_counter(240), 1);
+}
+
+// Hand-counted frames (bus_load.hpp's rules) and the protocol's budget.
+TEST(CanBusLoad, FrameBitsMatchHandCounts) {
+  // Classic, 11-bit id: 8 bytes = 111 bits + 24 worst-case stuff bits = 135 (Davis et al.).
+  EXPECT_EQ(classic_frame_bits(8).nominal, 135u);
+  EXPECT_EQ(classic_frame_bits(0).nominal, 55u);  // 47 + floor(33/4)
+  EXPECT_EQ(classic_frame_bits(1).nominal, 65u);  // SYNC with its counter
+  // CAN FD, 64 bytes: nominal 17 + 4 stuff + 13 tail; data 5 + 512 + 129 stuff + 32 CRC field.
+  EXPECT_EQ(fd_frame_bits(64).nominal, 34u);
+  EXPECT_EQ(fd_frame_bits(64).data, 678u);
+  // 8 bytes uses CRC-17 (27 bits with its fixed stuff bits): 5 + 64 + 17 + 27 = 113.
+  EXPECT_EQ(fd_frame_bits(8).data, 113u);
+  EXPECT_EQ(fd_frame_bits(16).data, 5u + 128u + 33u + 27u);
+  EXPECT_EQ(fd_frame_bits(20).data, 5u + 160u + 41u + 32u);  // CRC-21 above 16 bytes
+  // Without bit-rate switch it is all nominal.
+  EXPECT_EQ(fd_frame_bits(64, false).nominal, 34u + 678u);
+  EXPECT_NEAR(frame_time_s(fd_frame_bits(64), kFd1M5M), 34e-6 + 678 * 0.2e-6, 1e-12);
+  EXPECT_TRUE(valid_fd_length(kDriveCommandLen));
+  EXPECT_TRUE(valid_fd_length(kDriveFeedbackLen));
+  EXPECT_TRUE(valid_fd_length(kFwStatusLen));
+}
+
+TEST(CanBusLoad, ChosenMappingFitsCanFdAtHalfLoad) {
+  const double fd = bus_load(kChosenMapping.data(), kChosenMapping.size(), kFd1M5M);
+  EXPECT_LE(fd, 0.50);
+  EXPECT_GT(fd, 0.30);  // 35.0 % (docs/protocol.md)
+  // Classic CAN with the spec's minimal mapping is over 100 % in the worst case (spec §8)...
+  EXPECT_GT(bus_load(kSpecMinimalClassic.data(), kSpecMinimalClassic.size(), kClassic1M), 1.0);
+  // ...and about 90 % before stuffing: 47 + 6·(47 + 32) + 6·(47 + 16) bits per ms.
+  EXPECT_NEAR((47.0 + 6 * 79.0 + 6 * 63.0) / 1000.0, 0.90, 0.005);
+  // Six single-axis drives do not fit either bus.
+  EXPECT_GT(bus_load(kPerAxisClassic.data(), kPerAxisClassic.size(), kClassic1M), 1.0);
+  EXPECT_GT(bus_load(kPerAxisFd.data(), kPerAxisFd.size(), kFd1M5M), 0.5);
+}
