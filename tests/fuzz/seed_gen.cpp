@@ -1,0 +1,201 @@
+// Writes the seed corpus of the fuzz harnesses (tests/fuzz/corpus/<harness>/): one valid input
+// per frame type and command, a valid parameter file and its typical corruptions, and command /
+// session scripts that reach enable, start, stop, a watchdog fault and its clear. The corpus is
+// committed; rerun after a protocol or file-format change:
+//   fuzz_seed_gen tests/fuzz/corpus
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "ffdrive/can/codec.hpp"
+#include "ffdrive/params/param_file.hpp"
+#include "fuzz_common.hpp"
+
+using namespace ffdrive;
+using Bytes = std::vector<std::uint8_t>;
+
+namespace {
+
+bool write(const std::string& path, const Bytes& b) {
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  if (f == nullptr)
+    return false;
+  const bool ok = std::fwrite(b.data(), 1, b.size(), f) == b.size();
+  return std::fclose(f) == 0 && ok;
+}
+
+// A frame in the harnesses' [selector][format][payload] form.
+void append_frame(Bytes& out, const can::Frame& f) {
+  std::uint8_t sel = 0;
+  for (std::size_t i = 0; i < fuzz::kNumIds; ++i) {
+    if (fuzz::kIds[i] == f.id)
+      sel = static_cast<std::uint8_t>(i);
+  }
+  out.push_back(sel);
+  out.push_back(static_cast<std::uint8_t>((f.fd ? 0x80u : 0u) | f.len));
+  for (std::size_t i = 0; i < f.len; ++i)
+    out.push_back(f.data[i]);
+}
+
+Bytes one(const can::Frame& f) {
+  Bytes b;
+  append_frame(b, f);
+  return b;
+}
+
+can::Frame cmd_frame(can::CommandCode c, std::uint8_t arg = 0) {
+  can::Frame f;
+  can::Command m;
+  m.code = c;
+  m.token = 0x42;
+  m.argument = arg;
+  can::encode(m, f);
+  return f;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc != 2) {
+    std::fprintf(stderr, "usage: %s CORPUS_DIR (holding codec/ command/ session/ param_file/)\n",
+                 argv[0]);
+    return 2;
+  }
+  const std::string dir = argv[1];
+  bool ok = true;
+  can::Frame f;
+
+  // ---- codec: one valid frame of every type ----
+  can::encode(can::Sync{17}, f);
+  ok &= write(dir + "/codec/sync", one(f));
+  can::DriveFeedback fb;
+  fb.seq = 7;
+  fb.sync_counter = 3;
+  fb.statusword = 0x0237;
+  fb.saturated_mask = 0x05;
+  fb.position_counts = {1000, 0xFFFFFF00u, 42, 0x80000000u, 7, 123456};
+  can::encode(fb, f);
+  ok &= write(dir + "/codec/feedback", one(f));
+  can::DriveCommand dc;
+  dc.seq = 9;
+  dc.sync_counter = 3;
+  dc.controlword = can::kCwEnableOperation;
+  dc.target_torque_uNm = {1000, -2000, 3000, -4000, 5000, -6000};
+  dc.torque_offset_uNm = {-100, 200, -300, 400, -500, 600};
+  can::encode(dc, f);
+  ok &= write(dir + "/codec/command_rpdo", one(f));
+  can::FwStatus st;
+  st.state = 3;
+  st.method = 2;
+  st.faults = 0x80;
+  st.tick = 1234;
+  can::encode(st, f);
+  ok &= write(dir + "/codec/status", one(f));
+  can::encode(can::Command{can::CommandCode::kSetMethod, 5, 1}, f);
+  ok &= write(dir + "/codec/command", one(f));
+  can::Reply rp;
+  rp.code = 1;
+  rp.token = 5;
+  rp.state = 2;
+  can::encode(rp, f);
+  ok &= write(dir + "/codec/reply", one(f));
+  can::Emcy em;
+  em.error_code = can::kEmcyCommunication;
+  em.error_register = 0x11;
+  em.reason = 2;
+  em.frame_id = 0x181;
+  em.count = 1;
+  can::encode(can::kFirmwareNode, em, f);
+  ok &= write(dir + "/codec/emcy", one(f));
+  can::encode(can::kDriveNode, can::Heartbeat{can::kHbOperational}, f);
+  ok &= write(dir + "/codec/heartbeat", one(f));
+  can::encode(can::Nmt{can::kNmtStop, 0}, f);
+  ok &= write(dir + "/codec/nmt", one(f));
+
+  // ---- param_file: valid, truncated, bit-flipped, another robot, another format version ----
+  const params::RobotIdentity id = params::identity_of(robot::nominal());
+  const params::ParamSet set = params::ParamSet::from(
+      id, robot::standard_parameters(robot::nominal()), params::kFlagIdentified);
+  Bytes file(params::kFileSize);
+  params::write_param_file(set, file.data(), file.size());
+  ok &= write(dir + "/param_file/valid", file);
+  ok &= write(dir + "/param_file/truncated", Bytes(file.begin(), file.begin() + 300));
+  Bytes flipped = file;
+  flipped[100] ^= 0x10u;
+  ok &= write(dir + "/param_file/bit_flipped", flipped);
+  params::ParamSet other = set;
+  other.identity.name[0] = 'X';
+  Bytes wrong(params::kFileSize);
+  params::write_param_file(other, wrong.data(), wrong.size());
+  ok &= write(dir + "/param_file/other_robot", wrong);
+  Bytes v2 = file;
+  v2[4] = 2;
+  ok &= write(dir + "/param_file/format_v2", v2);
+
+  // ---- command: ticks, enable, start, stop, lost feedback (watchdog), clear, method ----
+  auto cmd = [](Bytes& b, can::CommandCode c, std::uint8_t arg = 0) {
+    b.push_back(0x20);  // a 0x610 frame, classic, 8 bytes as given
+    const can::Frame fr = cmd_frame(c, arg);
+    for (std::size_t i = 0; i < 8; ++i)
+      b.push_back(fr.data[i]);
+  };
+  Bytes c1;
+  c1.push_back(0x84);  // 5 ticks with feedback
+  cmd(c1, can::CommandCode::kEnable);
+  c1.push_back(0x8F);
+  cmd(c1, can::CommandCode::kSetMethod, 1);
+  cmd(c1, can::CommandCode::kStart);
+  c1.push_back(0x8F);
+  c1.push_back(0x8F);
+  cmd(c1, can::CommandCode::kStop);
+  c1.push_back(0x8F);
+  c1.push_back(0xCF);  // 16 ticks without feedback
+  c1.push_back(0xCF);
+  cmd(c1, can::CommandCode::kClearFault);  // refused: the cause is gone only with feedback
+  c1.push_back(0x84);
+  cmd(c1, can::CommandCode::kClearFault);
+  cmd(c1, can::CommandCode::kStatusRequest);
+  cmd(c1, can::CommandCode::kDisable);
+  ok &= write(dir + "/command/enable_start_stop_fault_clear", c1);
+  Bytes c2;
+  cmd(c2, can::CommandCode::kStart);  // refused in boot
+  c2.push_back(0x40);                 // zeroed reserved bytes, code 0 (unknown)
+  for (int i = 0; i < 8; ++i)
+    c2.push_back(0);
+  ok &= write(dir + "/command/refusals", c2);
+
+  // ---- session: ticks with feedback, commands, lost/late/duplicate feedback, bad frames ----
+  Bytes s1;
+  for (int i = 0; i < 5; ++i)
+    s1.push_back(0x00);
+  s1.push_back(0x05);  // command: enable
+  s1.push_back(0x01);
+  s1.push_back(0x10);
+  s1.push_back(0x00);
+  for (int i = 0; i < 10; ++i)
+    s1.push_back(0x00);
+  s1.push_back(0x05);  // start
+  s1.push_back(0x03);
+  s1.push_back(0x11);
+  s1.push_back(0x00);
+  for (int i = 0; i < 20; ++i) {
+    s1.push_back(0x08);  // feedback moving by +1 count per joint
+    for (int j = 0; j < 6; ++j)
+      s1.push_back(0x01);
+  }
+  for (int i = 0; i < 22; ++i)
+    s1.push_back(0x02);  // lost: watchdog
+  s1.push_back(0x1B);    // late + duplicate
+  s1.push_back(0x06);    // corrupted feedback
+  s1.push_back(0x03);
+  s1.push_back(0xFF);
+  s1.push_back(0x04);  // a stray frame
+  append_frame(s1, cmd_frame(can::CommandCode::kClearFault));
+  ok &= write(dir + "/session/run_fault_clear", s1);
+
+  if (!ok) {
+    std::fprintf(stderr, "seed_gen: cannot write under %s\n", dir.c_str());
+    return 1;
+  }
+  return 0;
+}
