@@ -105,7 +105,7 @@ struct IdentData {
 IdentData run_points(const std::vector<JointVec<double>>& points, const RunOptions& opt,
                      std::string* message);
 IdentData run_excitation(const Excitation& e, const RunOptions& opt, std::string* message);
-// The same rows from an experiment log (state tracking only), noise added as in opt.
+// The same rows from an experiment log (holding, tracking, stopping), noise added as in opt.
 IdentData ident_data_from_log(const Log& log, const robot::Description& desc,
                               const RunOptions& opt);
 
@@ -115,17 +115,33 @@ struct ProcessOptions {
   double cutoff_Hz = 10.0;  // zero-phase 2nd-order Butterworth, run forward and backward
   int decimation = 10;      // keep every 10th sample (100 Hz), after the low-pass
   double trim_s = 0.3;      // drop filter edges at both ends
+  // Elastic gears: the encoders see the rotor, the links lag it by the gear deflection
+  // delta = theta - q, d delta' + k delta = tau_gear (the description's k, d). With it on, the
+  // link angle is estimated as q = theta - delta, tau_gear = tau - IA theta'' - F(theta') from the
+  // CAD armature and friction, and the rigid-body part of the model is evaluated on q while
+  // armature and friction stay on the rotor (theta). Off: q = theta (rigid arm).
+  bool deflection_compensation = true;
 };
 
+// One processed sample per row: link-side q (rigid-body part) and rotor-side theta (armature,
+// friction), both in joint units; the two are equal without deflection compensation.
 struct Samples {
   double sample_period_s = 0.0;
   std::vector<double> time_s;
-  std::vector<JointVec<double>> q, qd, qdd, tau;
+  std::vector<JointVec<double>> q, qd, qdd;                    // link (estimated)
+  std::vector<JointVec<double>> q_motor, qd_motor, qdd_motor;  // rotor (encoders)
+  std::vector<JointVec<double>> tau;                           // measured, filtered
 };
 
 // Zero-phase low-pass: the metrics' Butterworth section forward, then backward.
 std::vector<double> filtfilt(const std::vector<double>& x, double cutoff_Hz, double sample_Hz);
-Samples process(const IdentData& data, const ProcessOptions& opt);
+Samples process(const IdentData& data, const ProcessOptions& opt,
+                const robot::Description& desc = robot::nominal());
+
+// Regressor of one sample: rigid-body columns at the link state, armature and friction columns
+// at the rotor state (tau = Y pi).
+void sample_regressor(const robot::RneaModel<double>& model, robot::RneaData<double>& data,
+                      const Samples& s, std::size_t i, robot::Regressor<double>& y);
 
 // --- least squares ----------------------------------------------------------------------------
 
@@ -154,8 +170,26 @@ Consistency check_consistency(const robot::StdParams& pi);
 robot::StdParams consistent_completion(const BaseParams& bp, const Eigen::VectorXd& beta,
                                        const robot::StdParams& prior);
 
+// Physically consistent fit: the standard parameters are parametrised so every link is physical
+// by construction (pseudo-inertia J = L Lᵀ, L lower-triangular; armature, Coulomb and viscous
+// as squares), and fitted by Levenberg-Marquardt to the WLS estimate in its own metric
+// (chi² = (β(π) − β̂)ᵀ F (β(π) − β̂), F the information matrix of β̂), plus a weak pull to the CAD
+// values, chi² units per 100 % deviation, that fixes the unidentifiable directions.
+struct ConsistentFit {
+  robot::StdParams pi = robot::StdParams::Zero();
+  Eigen::VectorXd beta;      // to_base(pi)
+  double chi2_increase = 0;  // (β − β̂)ᵀ F (β − β̂): what consistency costs the fit
+  int iterations = 0;
+};
+ConsistentFit consistent_fit(const BaseParams& bp, const Eigen::VectorXd& beta_hat,
+                             const Eigen::MatrixXd& information, const robot::StdParams& prior,
+                             double prior_weight = 0.1);
+
 struct IdentifyOptions {
   bool weighted = true;  // WLS with per-joint weights from the OLS residual
+  // Write the physically consistent fit to `pi` when the unconstrained completion is not
+  // consistent (pi then reproduces consistent.beta instead of beta).
+  bool enforce_consistency = true;
 };
 
 struct Identified {
@@ -168,8 +202,14 @@ struct Identified {
   JointVec<double> weight = JointVec<double>::Ones();           // 1/σ_j used
   int rows = 0;
   double condition_number = 0.0;  // of the column-scaled weighted observation matrix
-  robot::StdParams pi = robot::StdParams::Zero();  // reproduces beta, nearest the CAD values
-  Consistency consistency;
+  Eigen::MatrixXd information;    // of beta (offsets eliminated), inverse covariance
+  // Standard parameters for the firmware: the completion of beta nearest the CAD values when
+  // that is physical, else the consistent fit (see consistent_used).
+  robot::StdParams pi = robot::StdParams::Zero();
+  Consistency consistency;    // of pi
+  Consistency unconstrained;  // of the completion of beta itself
+  ConsistentFit consistent;   // the consistent fit (always computed)
+  bool consistent_used = false;
 };
 
 Identified identify(const BaseParams& bp, const robot::Description& desc, const Samples& s,
