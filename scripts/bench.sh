@@ -51,13 +51,14 @@ fi
 cpu_flags() {
   sed -n 's/^set(FFDRIVE_CPU_FLAGS "\(.*\)")$/\1/p' "$root/toolchains/cpu-$1.cmake"
 }
-stage_image() {  # cpu variant-define output.elf
-  local cpu=$1 def=$2 elf=$3
-  local flags
+stage_image() {  # cpu "defines" output.elf
+  local cpu=$1 defs=$2 elf=$3
+  local flags extra
   read -r -a flags <<<"$(cpu_flags "$cpu")"
+  read -r -a extra <<<"$defs"
   arm-none-eabi-g++ "${flags[@]}" -std=c++20 -O3 -DNDEBUG -ffunction-sections -fdata-sections \
     -fno-exceptions -fno-rtti -fno-threadsafe-statics -DEIGEN_DONT_VECTORIZE \
-    -DEIGEN_MAX_STATIC_ALIGN_BYTES=0 $def -I"$root/firmware/include" \
+    -DEIGEN_MAX_STATIC_ALIGN_BYTES=0 "${extra[@]}" -I"$root/firmware/include" \
     -I"$root/hal/target/mps2" -I"$root/hal/include" -isystem /usr/include/eigen3 \
     "$root/tests/bench/target_stages.cpp" "$root/firmware/target/mps2/startup.cpp" \
     -T"$root/firmware/target/mps2/mps2.ld" -Wl,--gc-sections -nostartfiles --specs=nano.specs \
@@ -70,13 +71,19 @@ if command -v arm-none-eabi-g++ >/dev/null && command -v qemu-system-arm >/dev/n
   declare -A stage_logs
   for v in m4f_float:cortex-m4f::mps2-an386 m3_fixed:cortex-m3:-DFFDRIVE_VARIANT_FIXED:mps2-an385; do
     IFS=: read -r name cpu def machine <<<"$v"
-    elf=$out/target_stages_$name.elf
-    if stage_image "$cpu" "$def" "$elf" &&
-      log=$("$root/scripts/run-qemu.sh" "$machine" "$elf" -icount shift=0,sleep=off); then
-      stage_logs[$name]=$log
-    else
-      ok=0
-    fi
+    stage_logs[$name]=''
+    # Two images: the operations alone, and the tick with its stage timers (see the source).
+    for kind in ops tick; do
+      defs=$def
+      [ "$kind" = tick ] && defs="$def -DFFDRIVE_STAGES_TICK"
+      elf=$out/target_stages_${name}_$kind.elf
+      if stage_image "$cpu" "$defs" "$elf" &&
+        log=$("$root/scripts/run-qemu.sh" "$machine" "$elf" -icount shift=0,sleep=off); then
+        stage_logs[$name]+=$log$'\n'
+      else
+        ok=0
+      fi
+    done
   done
   if [ "$ok" = 1 ]; then
     {
@@ -88,7 +95,7 @@ if command -v arm-none-eabi-g++ >/dev/null && command -v qemu-system-arm >/dev/n
         printf '}'
         sep=', '
       done
-      printf ', "unit": "instructions per call (QEMU -icount shift=0, mean of 200 calls, loop overhead subtracted)"}\n'
+      printf ', "unit": "instructions per call (QEMU -icount shift=0; operations: mean of 200 calls, loop overhead subtracted; tick_*: mean of 400 ticks from the controller stage timers, resolution 40 per stage and tick)"}\n'
     } >"$stages_json"
     cat "$stages_json"
   else
