@@ -4,7 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <memory>
+#include <random>
 #include <vector>
 
 #include "ffdrive/can/codec.hpp"
@@ -426,4 +428,110 @@ TEST(CanRows, ExactFilesRoundTripAndMerge) {
   }
   p2.pop_back();
   EXPECT_FALSE(sim::merge_rows(a2, p2, m, err));
+}
+
+namespace {
+
+// Loses cyclic frames (feedback and command) at random, in bursts of `burst` frames.
+struct Loss {
+  std::mt19937 rng{1};
+  double p = 0.0;
+  int burst = 1;
+  int left = 0;
+  static bool drop(void* ctx, const hal::CanFrame& f) {
+    auto& l = *static_cast<Loss*>(ctx);
+    if (f.id != can::kDriveFeedbackId && f.id != can::kDriveCommandId)
+      return false;
+    if (l.left > 0) {
+      --l.left;
+      return true;
+    }
+    if (std::uniform_real_distribution<double>(0.0, 1.0)(l.rng) < l.p) {
+      l.left = l.burst - 1;
+      return true;
+    }
+    return false;
+  }
+};
+
+}  // namespace
+
+// Frame loss swept over rate and burst length on the rigid plant: torque commands stay finite
+// and within their limits every tick; the run completes without a fault while the longest gap
+// in the feedback stays within the watchdog's tolerance, and latches the watchdog otherwise.
+TEST(CanSession, FrameLossSweep) {
+  const auto pts = move(400);
+  for (const double p : {0.05, 0.2}) {
+    for (const int burst : {1, 10, 60}) {
+      hal::MemoryBus bus;
+      hal::CanPort* fw_port = bus.open();
+      hal::CanPort* drive_port = bus.open();
+      Loss loss;
+      loss.p = p;
+      loss.burst = burst;
+      sim::RigidPlant rigid(robot::nominal());
+      rigid.reset(pts.front());
+      sim::RigidDrivePlant plant(rigid, robot::nominal());
+      sim::DriveNodeConfig dc;
+      dc.command_timeout_syncs = 1000;  // the firmware's watchdog is under test here
+      sim::DriveNode drive(*drive_port, plant, dc);
+      sim::SessionConfig sc;
+      sc.settle_s = 0.05;
+      sc.after_stop_s = 0.1;
+      sc.max_ticks = 700;
+      sc.record_rows = false;
+      sim::FirmwareSession<float> fw(*fw_port, robot::nominal(), pts, sc, pts.front());
+      sim::LockstepCycles cycles;
+      // Loss starts once the arm holds (boot and enable need one clean tick).
+      for (int k = 0; k < 3; ++k) {
+        fw.begin_tick();
+        drive.service();
+        fw.drain();
+        cycles.cycles += 1000;
+        fw.finish_tick(cycles);
+      }
+      bus.set_drop(&Loss::drop, &loss);
+      const auto& cfg = fw.controller().config();
+      bool within = true;
+      while (!fw.done()) {
+        fw.begin_tick();
+        drive.service();
+        fw.drain();
+        cycles.cycles += 1000;
+        fw.finish_tick(cycles);
+        const auto& st = fw.controller().status();
+        for (Eigen::Index j = 0; j < 6; ++j) {
+          const float t = st.torque.command(j);
+          within = within && std::isfinite(t) && std::abs(t) <= cfg.torque_limit_Nm(j);
+        }
+      }
+      const auto& st = fw.controller().status();
+      const std::uint32_t gap = fw.stats().max_late_run;
+      SCOPED_TRACE(::testing::Message()
+                   << "loss " << p << ", burst " << burst << ", longest gap " << gap << ", late "
+                   << fw.stats().feedback_late << ", encoder glitches " << st.encoder_glitches
+                   << ", fault history " << st.fault_history);
+      std::printf(
+          "loss %.2f burst %2d: longest feedback gap %3u, late %3u, drive held %3u, "
+          "fault history 0x%x, completed %d\n",
+          p, burst, gap, fw.stats().feedback_late, drive.stats().held_ticks, st.fault_history,
+          fw.completed() ? 1 : 0);
+      EXPECT_TRUE(within);
+      EXPECT_GT(fw.stats().feedback_late, 0u);
+      EXPECT_GT(drive.stats().held_ticks, 0u);  // lost commands were held by the drive
+      if (gap <= cfg.watchdog_ticks) {
+        EXPECT_EQ(st.fault_history & bits(Fault::kWatchdog), 0u);
+        // The one other reaction seen: after a gap, a true reading can fail the controller's
+        // encoder plausibility check (its allowance assumes |q̈| ≤ 2·qdd_max, which a drive
+        // holding a stale torque for several ticks breaks): kEncoderInvalid, stop cat. 0.
+        EXPECT_EQ(st.fault_history & ~bits(Fault::kEncoderInvalid), 0u)
+            << "state " << control::to_string(st.state);
+        if (st.fault_history == 0u) {
+          EXPECT_TRUE(fw.completed());
+        }
+      } else {
+        EXPECT_NE(st.fault_history & bits(Fault::kWatchdog), 0u);
+      }
+    }
+  }
 }

@@ -7,8 +7,8 @@
 // frame arriving at a full queue is dropped for that port and counted (a socket's receive
 // buffer overflowing). Single thread: no synchronisation.
 //
-// Fault injection for tests: take the bus down (send answers kNetworkDown), or drop every
-// frame with a given identifier.
+// Fault injection for tests: take the bus down (send answers kNetworkDown), drop every frame
+// with a given identifier, or drop what a predicate picks (random loss, bursts).
 
 #include <array>
 #include <cstddef>
@@ -77,6 +77,13 @@ class MemoryBus {
   void set_up(bool up) { up_ = up; }
   // Frames with this identifier vanish on the wire (0xFFFFFFFF: none).
   void drop_id(std::uint32_t id) { drop_id_ = id; }
+  // A frame for which `fn(context, frame)` answers true vanishes on the wire (loss models in
+  // tests: random loss, bursts). nullptr: none.
+  using DropFn = bool (*)(void* context, const CanFrame& frame);
+  void set_drop(DropFn fn, void* context) {
+    drop_fn_ = fn;
+    drop_ctx_ = context;
+  }
   std::uint64_t frames() const { return frames_; }
 
  private:
@@ -87,7 +94,7 @@ class MemoryBus {
       return CanStatus::kError;  // the controller would refuse such a frame too
     ++from.sent_;
     ++frames_;
-    if (f.id == drop_id_)
+    if (f.id == drop_id_ || (drop_fn_ != nullptr && drop_fn_(drop_ctx_, f)))
       return CanStatus::kOk;
     for (std::size_t i = 0; i < used_; ++i) {
       if (&ports_[i] != &from)
@@ -100,6 +107,8 @@ class MemoryBus {
   std::size_t used_ = 0;
   bool up_ = true;
   std::uint32_t drop_id_ = 0xFFFFFFFFu;
+  DropFn drop_fn_ = nullptr;
+  void* drop_ctx_ = nullptr;
   std::uint64_t frames_ = 0;
 };
 
