@@ -1,0 +1,151 @@
+// The identification workflow end to end on the Simbody plant (issue 9 "must show"):
+// excitation -> lockstep data run -> processing -> WLS -> consistent parameter file, then on the
+// held-out gate path: torque prediction error per joint, and the tracking of `complete` with the
+// identified parameters against `complete` with the plant's true ones. The plant carries 1.5 kg
+// while the CAD model assumes the paper's 3 kg, so the nominal model is visibly wrong and the
+// test can tell an identification from a copy of the CAD values.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "ffdrive/params/param_file.hpp"
+#include "ffdrive/sim/experiment.hpp"
+#include "ffdrive/sim/ident.hpp"
+#include "ffdrive/sim/ident_io.hpp"
+#include "ffdrive/sim/planner.hpp"
+#include "ffdrive/sim/plant.hpp"
+#include "ffdrive/sim/teach_points.hpp"
+
+using namespace ffdrive;
+
+namespace {
+
+constexpr std::uint64_t kSeed = 2;
+constexpr double kPayload_kg = 1.5;  // CAD: 3 kg
+
+std::vector<JointVec<double>> gate_points() {
+  sim::TeachPoints points;
+  EXPECT_TRUE(sim::load_teach_points(sim::default_gate_points_file(), points).ok());
+  std::vector<JointVec<double>> q;
+  EXPECT_TRUE(sim::plan_path(points, sim::default_gate_path(), sim::PlanOptions{}, q).ok());
+  return q;
+}
+
+}  // namespace
+
+TEST(IdentWorkflow, IdentifiedModelPredictsTheGatePathAndTracksLikeTheTruth) {
+  const robot::Description& cad = robot::nominal();
+  const sim::BaseParams bp = sim::compute_base_params(cad);
+
+  sim::ExcitationOptions eopt;
+  eopt.iterations = 20;  // the condition number is already ~10 after a few steps; demo runs 300
+  eopt.samples_per_period = 200;
+  const sim::Excitation exc = sim::optimise_excitation(cad, bp, eopt);
+  std::printf("excitation: %d harmonics of %.2f Hz, %d periods, cond %.1f\n", exc.harmonics,
+              exc.base_frequency_Hz, exc.periods, exc.condition_number);
+  ASSERT_LT(exc.condition_number, 50.0);
+
+  sim::RunOptions ropt;
+  ropt.seed = kSeed;
+  ropt.payload_kg = kPayload_kg;
+  std::string msg;
+  const sim::IdentData data = sim::run_excitation(exc, ropt, &msg);
+  ASSERT_FALSE(data.time_s.empty()) << msg;
+  const sim::Samples s = sim::process(data, sim::ProcessOptions{});
+  const sim::Identified id = sim::identify(bp, cad, s);
+  ASSERT_EQ(id.beta.size(), bp.num_base);
+  EXPECT_TRUE(id.consistency.all_ok) << id.consistency.summary;
+
+  // Base parameters against the truth's, per parameter (printed), and the large ones asserted.
+  sim::PlantConfig pc;
+  pc.seed = kSeed;
+  pc.payload_kg = kPayload_kg;
+  const robot::Description truth = sim::perturbed_description(cad, pc);
+  const Eigen::VectorXd beta_true = sim::to_base(bp, robot::standard_parameters(truth));
+  const Eigen::VectorXd beta_cad = sim::to_base(bp, robot::standard_parameters(cad));
+  std::printf("%s", sim::base_params_markdown(bp, id, beta_true, beta_cad).c_str());
+  int large = 0;
+  for (Eigen::Index k = 0; k < id.beta.size(); ++k) {
+    // Parameters carrying real torque (|beta| >= 0.1 in SI units: the mass and inertia groups
+    // of the arm, friction of every joint) must be within 15 % of the truth. The Stribeck
+    // excesses FS are left out: the plant's friction shape (exp/tanh) is not the firmware's
+    // (rational/algebraic), so FS absorbs the shape difference (docs/identification.md).
+    const int col = bp.base_columns[static_cast<std::size_t>(k)];
+    if (std::abs(beta_true(k)) >= 0.1 && col % robot::kParamsPerJoint != robot::kFS) {
+      ++large;
+      EXPECT_LT(std::abs(id.beta(k) - beta_true(k)), 0.15 * std::abs(beta_true(k)))
+          << "beta" << k + 1;
+    }
+  }
+  EXPECT_GE(large, 15);
+
+  // The file the firmware loads carries these parameters.
+  params::ParamSet set =
+      params::ParamSet::from(params::identity_of(cad), id.pi, params::kFlagIdentified);
+  std::uint8_t buf[params::kFileSize];
+  ASSERT_EQ(params::write_param_file(set, buf, sizeof buf), params::kFileSize);
+  params::ParamSet loaded;
+  ASSERT_EQ(params::parse_param_file(buf, sizeof buf, params::identity_of(cad), loaded),
+            params::ParamError::kOk);
+  const robot::StdParams pi_id = loaded.std_params();
+
+  // Held-out gate path, measured like the excitation (other noise), 20 Hz filter (docs).
+  const std::vector<JointVec<double>> gate = gate_points();
+  sim::RunOptions vopt = ropt;
+  vopt.noise_seed ^= 0xA5A5ull;
+  const sim::IdentData vdata = sim::run_points(gate, vopt, &msg);
+  ASSERT_FALSE(vdata.time_s.empty()) << msg;
+  sim::ProcessOptions vproc;
+  vproc.cutoff_Hz = 20.0;
+  const sim::Samples vs = sim::process(vdata, vproc);
+  const sim::TorqueCheck c = sim::predict_torque(cad, pi_id, vs, JointVec<double>::Zero());
+  const sim::TorqueCheck c_cad =
+      sim::predict_torque(cad, robot::standard_parameters(cad), vs, JointVec<double>::Zero());
+  const JointVec<double> lim = sim::rel_rms_limits();
+  for (Eigen::Index j = 0; j < 6; ++j) {
+    std::printf(
+        "gate J%ld: rel RMS torque error identified %.2f %% (CAD %.2f %%), limit %.0f %%, "
+        "peak %.1f N·m\n",
+        static_cast<long>(j + 1), 100 * c.rel_rms_error(j), 100 * c_cad.rel_rms_error(j),
+        100 * lim(j), c.peak_measured_Nm(j));
+    EXPECT_LE(c.rel_rms_error(j), lim(j)) << "J" << j + 1;
+  }
+
+  // Tracking: share of the improvement over gravity that complete with the truth reaches.
+  sim::ExperimentConfig cfg;
+  cfg.plant = pc;
+  auto run = [&](control::Method m, const robot::StdParams* pi) {
+    sim::ExperimentConfig c2 = cfg;
+    c2.method = m;
+    if (pi != nullptr) {
+      c2.use_model_params = true;
+      c2.model_params = *pi;
+    }
+    const sim::ExperimentResult r = sim::run_experiment(gate, c2);
+    EXPECT_TRUE(r.completed) << r.message;
+    return sim::compute_metrics(r.log);
+  };
+  const robot::StdParams pi_true = robot::standard_parameters(truth);
+  const sim::MethodMetrics g = run(control::Method::kGravity, nullptr);
+  const sim::MethodMetrics cn = run(control::Method::kComplete, nullptr);
+  const sim::MethodMetrics ci = run(control::Method::kComplete, &pi_id);
+  const sim::MethodMetrics ct = run(control::Method::kComplete, &pi_true);
+  std::printf("%s", sim::model_comparison_markdown(
+                        g, {{"nominal (CAD)", cn}, {"identified", ci}, {"plant truth", ct}})
+                        .c_str());
+  const double share_max = sim::improvement_share(
+      sim::sum_max_error_rad(g), sim::sum_max_error_rad(ci), sim::sum_max_error_rad(ct));
+  const double share_rms = sim::improvement_share(
+      sim::sum_rms_error_rad(g), sim::sum_rms_error_rad(ci), sim::sum_rms_error_rad(ct));
+  const double share_cad = sim::improvement_share(
+      sim::sum_max_error_rad(g), sim::sum_max_error_rad(cn), sim::sum_max_error_rad(ct));
+  std::printf("improvement share: identified %.1f %% (max), %.1f %% (RMS); CAD %.1f %%\n",
+              100 * share_max, 100 * share_rms, 100 * share_cad);
+  EXPECT_GE(share_max, 0.90);
+  EXPECT_GE(share_rms, 0.90);
+  // The identified model must do better than the CAD one here (payload off by 1.5 kg).
+  EXPECT_GT(share_max, share_cad);
+}
