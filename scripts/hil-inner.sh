@@ -47,8 +47,8 @@ cd "$HIL_OUT" || finish 4
 rm -f candump-*.log can.log fw_rows.txt plant_rows.txt log.csv metrics.json fw_report.txt \
   plant_report.txt client.txt decoded.txt
 
-# candump -l writes candump-<date>.log in the working directory.
-candump -l "$ifname" >> "$log" 2>&1 &
+# candump -l writes candump-<date>.log in the working directory (-D: survives a link down).
+candump -D -l "$ifname" >> "$log" 2>&1 &
 dump=$!
 sleep 0.2
 
@@ -86,6 +86,29 @@ case "$HIL_SCENARIO" in
     wait $f; rc=$?
     wait $p; prc=$?
     [ $crc -eq 0 ] || rc=10
+    ;;
+  ifdown)
+    # The interface goes down, comes back, is deleted and re-created under a real-time run:
+    # both programs must report it and reopen; the firmware's watchdog must latch (safe).
+    "$plant" --can "$ifname" --rigid --out . > plant.out 2> plant.err &
+    p=$!
+    "$fw" --can "$ifname" --mode realtime --commands --duration-s 5 --quiet --out . \
+      > fw.out 2> fw.err &
+    f=$!
+    sleep 1.5; ip link set "$ifname" down; say "link down"
+    sleep 0.5; ip link set "$ifname" up; say "link up"
+    sleep 0.5; ip link del dev "$ifname"; say "link deleted"
+    sleep 0.5
+    ip link add dev "$ifname" type vcan && ip link set "$ifname" mtu 72 && ip link set up "$ifname"
+    say "link re-created"
+    kill -INT $dump 2>/dev/null   # candump ends with its interface; restart it
+    wait $dump 2>/dev/null
+    for c in candump-*.log; do [ -f "$c" ] && mv "$c" can-before.log; done
+    candump -D -l "$ifname" >> "$log" 2>&1 &
+    dump=$!
+    wait $f; rc=$?
+    [ $rc -eq 1 ] && rc=0
+    wait $p; prc=$?
     ;;
 esac
 sleep 0.2

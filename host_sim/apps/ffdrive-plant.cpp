@@ -185,6 +185,9 @@ int main(int argc, char** argv) {
   kv("send_failures", s.send_failures);
   kv("port_buffer_full", port.stats().buffer_full);
   kv("port_error_frames", port.stats().error_frames);
+  kv("port_network_down", port.stats().network_down);
+  kv("port_gone", port.stats().gone);
+  kv("port_reopens", port.stats().reopens);
   kv("drive_fault", drive.fault() ? 1 : 0);
   kv("idle_timeout", timed_out ? 1 : 0);
   std::fputs(report.c_str(), stdout);

@@ -122,6 +122,10 @@ std::string session_report(const SessionStats& s, control::State state, std::uin
   kv("encode_failures", "%u", s.encode_failures);
   kv("port_buffer_full", "%" PRIu64, port.buffer_full);
   kv("port_error_frames", "%" PRIu64, port.error_frames);
+  kv("port_network_down", "%" PRIu64, port.network_down);
+  kv("port_gone", "%" PRIu64, port.gone);
+  kv("port_reopens", "%" PRIu64, port.reopens);
+  kv("port_replaced", "%" PRIu64, port.replaced);
   kv("final_state", "%s", control::to_string(state));
   kv("faults", "0x%x", faults);
   kv("completed", "%d", completed ? 1 : 0);

@@ -7,6 +7,9 @@ lockstep  the gate path with `complete` over vcan in lockstep: every tick answer
           SYNC, one feedback and one command per tick and nothing refused.
 client    python3-can talked to the firmware (can_client.py all PASS); the firmware counted the
           7 malformed frames by reason, answered no malformed command, kept running, no fault.
+ifdown    under a real-time run the interface goes down and up, then is deleted and
+          re-created: both programs report it (ENETDOWN, gone), reopen it, the feedback resumes
+          and the watchdog has latched (safe).
 realtime  at least 10 s of 1 ms ticks; deadline misses reported (report and status frames);
           out of fault when the longest run without feedback stayed within the watchdog's
           tolerance, otherwise a latched watchdog fault (the safe reaction); torque commands
@@ -62,9 +65,12 @@ ticks = int(rep["ticks"])
 print("firmware: " + ", ".join("%s=%s" % (k, rep[k]) for k in (
     "mode", "scheduling", "ticks", "deadline_misses", "feedback_late", "max_late_run",
     "rtt_mean_us", "rtt_max_us", "rejected", "final_state", "faults")))
-if scenario == "realtime":
-    # Real time on shared cores: a SYNC may be lost on the way (a starved socket); counted.
-    check("plant saw the SYNCs (>= 95 %)", 0.95 * ticks <= int(plant["syncs"]) <= ticks,
+if scenario in ("realtime", "ifdown"):
+    # Real time on shared cores: a SYNC may be lost on the way (a starved socket), and none
+    # pass while the interface is down or gone; counted.
+    share = 0.95 if scenario == "realtime" else 0.6
+    check("plant saw the SYNCs (>= %d %%)" % (share * 100),
+          share * ticks <= int(plant["syncs"]) <= ticks,
           "%s of %d, %s gaps" % (plant["syncs"], ticks, plant["sync_gaps"]))
 else:
     check("plant answered every SYNC", int(plant["syncs"]) == ticks, plant["syncs"])
@@ -138,6 +144,25 @@ elif scenario == "realtime":
         check("feedback gap beyond the watchdog's tolerance: watchdog fault latched",
               rep["final_state"] == "fault" and (faults & 0x80) != 0,
               "%s %s" % (rep["final_state"], rep["faults"]))
+elif scenario == "ifdown":
+    fwp = {k: int(rep[k]) for k in ("port_network_down", "port_gone", "port_reopens")}
+    print("firmware port:", fwp, "plant port:",
+          {k: plant[k] for k in ("port_network_down", "port_gone", "port_reopens")})
+    check("firmware ran its 5 s through the outage", ticks == 5000, ticks)
+    check("firmware saw the link down (ENETDOWN)", fwp["port_network_down"] >= 1)
+    check("firmware saw the interface gone and reopened it",
+          fwp["port_gone"] >= 1 and fwp["port_reopens"] >= 1)
+    check("plant saw the interface gone and reopened it",
+          int(plant["port_gone"]) >= 1 and int(plant["port_reopens"]) >= 1)
+    check("feedback resumed after the reopen", int(rep["feedback_on_time"]) > int(plant["syncs"]) // 2
+          and int(plant["syncs"]) > 3500, "%s on time, plant saw %s SYNCs" %
+          (rep["feedback_on_time"], plant["syncs"]))
+    check("the outage latched the watchdog (safe), nothing else unsafe",
+          int(rep["max_late_run"]) > int(rep["watchdog_ticks"]) and
+          (int(rep["faults"], 16) & 0x80) != 0, rep["faults"])
+    lines = decode()
+    check("capture after the re-creation holds traffic", count(lines, " SYNC counter=") > 1000,
+          count(lines, " SYNC counter="))
 else:
     check("known scenario", False, scenario)
 
