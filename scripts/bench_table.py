@@ -99,7 +99,7 @@ def ratio_goal(t, fast, slow, goal):
                 f"met ({100 * (r / goal - 1):.0f} % margin)")
     need = 100 * (1 - r / goal)
     return (f"`{fast}` ≥ {goal}× faster than `{slow}`", f"{r:.1f}×",
-            f"**missed** by {goal - r:.1f}× (ours needs {need:.0f} % less time)")
+            f"**missed**: {r:.1f}× of {goal}× (ours needs {need:.0f} % less time)")
 
 
 def budget_goal(label, value, budget, unit_fmt):
@@ -183,7 +183,8 @@ def build(out_dir, m4f_dir, m3_dir):
         md.append(f"Run of {c.get('date', '?')} on `{c.get('host_name', '?')}`: "
                   f"{c.get('num_cpus', '?')} CPUs at {c.get('mhz_per_cpu', '?')} MHz, load "
                   f"average {load_avg or '?'}; Google Benchmark built as "
-                  f"{c.get('library_build_type', '?')}. Times are the median CPU time of the "
+                  f"{c.get('library_build_type', '?')} (Debian's build of the harness; the measured code "
+                  f"is this tree's, -O3). Times are the median CPU time of the "
                   f"repetitions (the process's own time: the cores are shared, so wall time "
                   f"includes other jobs).")
         checks = {k[len("check: "):]: v for k, v in c.items() if k.startswith("check: ")}
