@@ -257,9 +257,7 @@ struct Run {
   int over_socketcan() {
     hal::SocketCanPort port(o.can_if.c_str());
     if (!port.open()) {
-      return fail("cannot open CAN interface '" + o.can_if +
-                  "': " + std::strerror(port.last_errno()) +
-                  " (is it there and up, with mtu 72 for CAN FD? see docs/hil.md)");
+      return fail(sim::can_open_error(o.can_if, port.last_errno()));
     }
     sim::FirmwareSession<S> session(port, robot::nominal(), q_points, sc, q_points.front());
     // Wait for the drive (its heartbeat) so that no SYNC goes out before it listens.

@@ -114,8 +114,7 @@ int main(int argc, char** argv) {
 
   hal::SocketCanPort port(can_if.c_str());
   if (!port.open()) {
-    return fail("cannot open CAN interface '" + can_if + "': " + std::strerror(port.last_errno()) +
-                " (is it there and up, with mtu 72 for CAN FD? see docs/hil.md)");
+    return fail(sim::can_open_error(can_if, port.last_errno()));
   }
 
   const robot::Description& desc = robot::nominal();

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <memory>
 
 #include "ffdrive/sim/metrics.hpp"
@@ -69,6 +70,19 @@ bool write_results(const std::string& dir, const Log& log, std::string& error) {
     return false;
   }
   return true;
+}
+
+std::string can_open_error(const std::string& ifname, int err) {
+  std::string m = "cannot open CAN interface '" + ifname + "': " + std::strerror(err);
+  if (err == EAFNOSUPPORT || err == EPROTONOSUPPORT)
+    m += " (this kernel has no SocketCAN: run both programs inside User-Mode Linux, "
+         "scripts/hil-run.sh, docs/hil.md)";
+  else if (err == ENODEV)
+    m += " (create it: ip link add dev " + ifname + " type vcan; ip link set " + ifname +
+         " mtu 72; ip link set up " + ifname + ")";
+  else
+    m += " (is it up, with mtu 72 for CAN FD? docs/hil.md)";
+  return m;
 }
 
 bool write_text(const std::string& path, const std::string& text) {

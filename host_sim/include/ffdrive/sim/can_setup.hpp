@@ -23,6 +23,8 @@ bool parse_method(const std::string& s, control::Method& out);
 // DIR/log.csv and DIR/metrics.json (method "can") from a merged log.
 bool write_results(const std::string& dir, const Log& log, std::string& error);
 bool write_text(const std::string& path, const std::string& text);
+// "cannot open CAN interface 'vcan0': No such device (...hint...)" for a failed open().
+std::string can_open_error(const std::string& ifname, int err);
 
 std::string session_report(const SessionStats& s, control::State state, std::uint32_t faults,
                            bool completed, const std::string& failure, const char* mode,
