@@ -51,6 +51,9 @@ fi
 cpu_flags() {
   sed -n 's/^set(FFDRIVE_CPU_FLAGS "\(.*\)")$/\1/p' "$root/toolchains/cpu-$1.cmake"
 }
+# Eigen where the cross tree found it (the top-level CMakeLists.txt's FFDRIVE_EIGEN_DIR).
+eigen=$(sed -n 's/^FFDRIVE_EIGEN_DIR:PATH=//p' "$m4f/CMakeCache.txt" 2>/dev/null || true)
+eigen=${eigen:-/usr/include/eigen3}
 stage_image() {  # cpu "defines" output.elf
   local cpu=$1 defs=$2 elf=$3
   local flags extra
@@ -59,7 +62,7 @@ stage_image() {  # cpu "defines" output.elf
   arm-none-eabi-g++ "${flags[@]}" -std=c++20 -O3 -DNDEBUG -ffunction-sections -fdata-sections \
     -fno-exceptions -fno-rtti -fno-threadsafe-statics -DEIGEN_DONT_VECTORIZE \
     -DEIGEN_MAX_STATIC_ALIGN_BYTES=0 "${extra[@]}" -I"$root/firmware/include" \
-    -I"$root/hal/target/mps2" -I"$root/hal/include" -isystem /usr/include/eigen3 \
+    -I"$root/hal/target/mps2" -I"$root/hal/include" -isystem "$eigen" \
     "$root/tests/bench/target_stages.cpp" "$root/firmware/target/mps2/startup.cpp" \
     -T"$root/firmware/target/mps2/mps2.ld" -Wl,--gc-sections -nostartfiles --specs=nano.specs \
     --specs=nosys.specs -o "$elf"
