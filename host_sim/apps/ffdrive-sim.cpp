@@ -11,7 +11,10 @@
 #include <string>
 #include <vector>
 
+#include "ffdrive/params/param_file.hpp"
 #include "ffdrive/sim/experiment.hpp"
+#include "ffdrive/sim/ident.hpp"
+#include "ffdrive/sim/ident_io.hpp"
 #include "ffdrive/sim/metrics.hpp"
 #include "ffdrive/sim/planner.hpp"
 #include "ffdrive/sim/report.hpp"
@@ -34,6 +37,9 @@ void usage(std::FILE* f) {
       "                    the M4F firmware variant)\n"
       "  --speed-scale K   scale v_max, a_max (K^2) and jerk (K^3) of the plan (default 1)\n"
       "  --out DIR         output folder (default build/report)\n"
+      "  --params FILE     the controller's dynamics model from a parameter file (ffdrive-ident);\n"
+      "                    complete then also runs with the nominal (CAD) and the plant's true\n"
+      "                    parameters and the report compares the three models\n"
       "  --quiet           no progress line\n");
 }
 
@@ -76,6 +82,7 @@ int main(int argc, char** argv) {
   std::uint64_t seed = 1;
   sim::Scalar scalar = sim::Scalar::kFloat;
   bool progress = true;
+  std::string params_file;
 
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -126,6 +133,8 @@ int main(int argc, char** argv) {
       }
     } else if (a == "--out") {
       out_dir = value("--out");
+    } else if (a == "--params") {
+      params_file = value("--params");
     } else if (a == "--quiet") {
       progress = false;
     } else {
@@ -163,8 +172,25 @@ int main(int argc, char** argv) {
               joined.c_str(), plan.stats.ticks, plan.stats.duration_s,
               static_cast<unsigned long long>(seed), payload_kg);
 
+  // The controller's model: a parameter file refused for any reason stops the run (the CAD
+  // parameters would silently stand in for the identified ones otherwise).
+  params::ParamSet model_set;
+  if (!params_file.empty()) {
+    std::string err;
+    if (!sim::load_param_file(params_file, params::identity_of(robot::nominal()), model_set,
+                              &err)) {
+      return fail("--params: " + err);
+    }
+    std::printf("ffdrive-sim: controller model from %s (%s)\n", params_file.c_str(),
+                (model_set.flags & params::kFlagIdentified) != 0u ? "identified" : "nominal");
+  }
+
   std::vector<std::pair<std::string, sim::MethodMetrics>> all;
   sim::ExperimentConfig cfg;
+  if (!params_file.empty()) {
+    cfg.use_model_params = true;
+    cfg.model_params = model_set.std_params();
+  }
   cfg.scalar = scalar;
   cfg.plant.seed = seed;
   cfg.plant.payload_kg = payload_kg;
@@ -200,6 +226,59 @@ int main(int argc, char** argv) {
     sim::Plant probe(cfg.plant);
     plant_truth = probe.true_description();
   }
+  // With a parameter file: complete also with the CAD and the true parameters (issue 9).
+  std::string model_comparison;
+  const auto complete_it =
+      std::find_if(all.begin(), all.end(), [](const auto& p) { return p.first == "complete"; });
+  const auto gravity_it =
+      std::find_if(all.begin(), all.end(), [](const auto& p) { return p.first == "gravity"; });
+  if (!params_file.empty() && complete_it != all.end()) {
+    // Copies: all grows below, which invalidates the iterators.
+    const sim::MethodMetrics identified = complete_it->second;
+    const bool have_gravity = gravity_it != all.end();
+    const sim::MethodMetrics gravity = have_gravity ? gravity_it->second : sim::MethodMetrics{};
+    std::vector<sim::ModelRun> runs;
+    const robot::StdParams pi_true = robot::standard_parameters(plant_truth);
+    for (const char* which : {"nominal", "truth"}) {
+      sim::ExperimentConfig c2 = cfg;
+      c2.method = control::Method::kComplete;
+      c2.use_model_params = std::string(which) == "truth";
+      c2.model_params = pi_true;
+      const sim::ExperimentResult r = sim::run_experiment(q_points, c2);
+      if (r.log.empty())
+        return fail(std::string("complete_") + which + ": " + r.message);
+      const std::string name = std::string("complete_") + which;
+      const std::string csv = out_dir + "/" + name + ".csv";
+      if (!sim::write_csv(csv, r.log))
+        return fail("cannot write " + csv);
+      const sim::MethodMetrics mm = sim::compute_metrics(r.log, mcfg);
+      all.emplace_back(name, mm);
+      runs.push_back({std::string(which) == "truth" ? "plant truth" : "nominal (CAD)", mm});
+      std::printf("  %-16s Σ max |e| %.5f rad -> %s\n", name.c_str(), sim::sum_max_error_rad(mm),
+                  csv.c_str());
+    }
+    runs.insert(runs.begin() + 1, sim::ModelRun{"identified", identified});
+    if (have_gravity) {
+      model_comparison = sim::model_comparison_markdown(gravity, runs);
+      const double share = sim::improvement_share(sim::sum_max_error_rad(gravity),
+                                                  sim::sum_max_error_rad(identified),
+                                                  sim::sum_max_error_rad(runs.back().metrics));
+      model_comparison +=
+          std::string("Identified model: ") + (share >= 0.9 ? "reaches" : "does NOT reach") +
+          " 90 % of the improvement that the true parameters give (" +
+          [&] {
+            char b[32];
+            std::snprintf(b, sizeof b, "%.1f", 100.0 * share);
+            return std::string(b);
+          }() +
+          " %). `pd`, `gravity` and `complete` above ran with the identified parameters from `" +
+          std::filesystem::path(params_file).filename().string() +
+          "`; the parameter tables list the CAD description, which the identified file "
+          "replaces.\n";
+      std::printf("  identified model: %.1f %% of the true-parameter improvement over gravity\n",
+                  100.0 * share);
+    }
+  }
   if (!sim::write_metrics_json(out_dir + "/metrics.json", all, mcfg)) {
     return fail("cannot write " + out_dir + "/metrics.json");
   }
@@ -230,6 +309,14 @@ int main(int argc, char** argv) {
                 gains.kd_Nms_per_rad(0), gains.kd_Nms_per_rad(1), gains.kd_Nms_per_rad(2),
                 gains.kd_Nms_per_rad(3), gains.kd_Nms_per_rad(4), gains.kd_Nms_per_rad(5));
   rin.run_notes = notes;
+  if (!params_file.empty()) {
+    rin.run_notes +=
+        "- Controller model: parameters from `" +
+        std::filesystem::path(params_file).filename().string() + "` (" +
+        ((model_set.flags & params::kFlagIdentified) != 0u ? "identified" : "nominal") +
+        ", validated: CRC, layout, robot identity)\n";
+  }
+  rin.model_comparison = model_comparison;
   if (!sim::write_report(out_dir + "/report.md", rin)) {
     return fail("cannot write " + out_dir + "/report.md");
   }

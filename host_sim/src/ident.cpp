@@ -887,7 +887,7 @@ std::string model_comparison_markdown(const MethodMetrics& gravity,
        "the true "
        "parameters reach this model reaches (issue 9 asks ≥ 90 % for the "
        "identified model).\n\n";
-  r += "| model | max |e| per joint (mrad) | Σ max |e| (mrad) | share (max) | "
+  r += "| model | max \\|e\\| per joint (mrad) | Σ max \\|e\\| (mrad) | share (max) | "
        "Σ RMS (mrad) | "
        "share (RMS) |\n|---|---|---|---|---|---|\n";
   const double gmax = sum_max_error_rad(gravity);

@@ -441,6 +441,9 @@ std::string report_markdown(const ReportInput& in) {
   section_why(r, in, checks);
   section_measures(r, in);
   section_params(r, in);
+  if (!in.model_comparison.empty()) {
+    r += in.model_comparison + "\n";
+  }
   section_definitions(r, in.metrics_config);
   r += "Plots: `encoders_start.png` (Fig. 6), `tracking_error.png` (Fig. 7), `tool_accel.png` "
        "(Fig. 8), `tool_accel_after_stop.png` (Fig. 9), `base_accel.png` (Fig. 10), made by "

@@ -21,6 +21,9 @@ struct ReportInput {
   PlantConfig plant_config;
   MetricsConfig metrics_config;
   std::string run_notes;  // markdown from the program: path, planner, gains, seed, sources
+  // Markdown section from the program comparing controller models (nominal / identified / plant
+  // truth, issue 9); placed after the parameter tables when non-empty.
+  std::string model_comparison;
 };
 
 std::string report_markdown(const ReportInput& in);
