@@ -42,13 +42,14 @@ constexpr double kPi = 3.14159265358979323846;
 
 // Agreement required before timing.
 constexpr double kBaselineTol_Nm = 1e-9;  // double vs double: same physics, rounding only
-// float: ~1e-7 relative rounding through six links and sin/cos; 1e-5 of the largest torque
-// leaves a factor ~10 of margin over what was measured.
+// float: ~1e-7 relative rounding through six links and sin/cos; 1e-5 of the state's largest
+// torque leaves a factor ~5 over what was measured (1.9e-6).
 constexpr double kFloatRelTol = 1e-5;
 // Q31.32: resolution 2.3e-10, fixed-point sin/cos/sqrt; the fixed-point issue's tests allow
-// 0.2 % of rated torque on the tick, the RNEA alone is far better than that.
+// 0.2 % of rated torque on the tick, the RNEA alone is far better than that (measured 1.2e-7).
 constexpr double kFixedTol_Nm = 1e-6;
 constexpr double kIkTol_rad = 1e-9;
+constexpr double kNoLimit = 1e300;  // an informative entry of the check list, not a check
 
 // ---- states ---------------------------------------------------------------------------------
 
@@ -502,8 +503,10 @@ struct Check {
   const char* unit;
 };
 
+// Largest |tau_S - tau_double| [N m] over the states; worst_rel: the same relative to each
+// state's largest |tau|.
 template <typename S>
-double worst_vs_double(double rel_tol_scale, double& worst_rel) {
+double worst_vs_double(double& worst_rel) {
   const auto& md = rigid_model<double>();
   const auto& ms = rigid_model<S>();
   robot::RneaData<double> dd;
@@ -519,7 +522,7 @@ double worst_vs_double(double rel_tol_scale, double& worst_rel) {
     for (Eigen::Index j = 0; j < 6; ++j) {
       const double e = std::abs(static_cast<double>(got(j)) - ref(j));
       worst = std::max(worst, e);
-      worst_rel = std::max(worst_rel, e / (rel_tol_scale * scale));
+      worst_rel = std::max(worst_rel, e / scale);
     }
   }
   return worst;
@@ -567,15 +570,14 @@ bool check_agreement(std::vector<Check>& checks) {
     worst_sb =
         std::max(worst_sb, (sb.inverse_dynamics(x.q, x.qd, x.qdd) - ref).cwiseAbs().maxCoeff());
   }
-  checks.push_back({"largest |tau| over the states", max_tau, 1e300, "N m"});
+  checks.push_back({"largest |tau| over the states", max_tau, kNoLimit, "N m"});
   checks.push_back({"KDL vs ffdrive double", worst_kdl, kBaselineTol_Nm, "N m"});
   checks.push_back({"Simbody vs ffdrive double", worst_sb, kBaselineTol_Nm, "N m"});
   double rel = 0.0;
-  const double worst_float = worst_vs_double<float>(1.0, rel);
+  worst_vs_double<float>(rel);
   checks.push_back({"float vs double (relative to largest |tau|)", rel, kFloatRelTol, "1"});
-  (void)worst_float;
   fixed::reset_saturation_counters();
-  const double worst_fixed = worst_vs_double<Fixed>(1.0, rel);
+  const double worst_fixed = worst_vs_double<Fixed>(rel);
   checks.push_back({"fixed vs double", worst_fixed, kFixedTol_Nm, "N m"});
   checks.push_back({"fixed-point saturations",
                     static_cast<double>(fixed::saturation_counters().total()), 0.0, "count"});
@@ -595,6 +597,10 @@ bool check_agreement(std::vector<Check>& checks) {
   for (const Check& c : checks) {
     const bool pass = c.worst <= c.tol;
     ok = ok && pass;
+    if (c.tol >= kNoLimit) {
+      std::printf("info  %-46s %.3g %s\n", c.name, c.worst, c.unit);
+      continue;
+    }
     std::printf("check %-46s %.3g %s (limit %.3g)%s\n", c.name, c.worst, c.unit, c.tol,
                 pass ? "" : "  FAILED");
   }
