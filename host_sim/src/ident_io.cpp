@@ -319,6 +319,8 @@ std::string compiled_params_header(const params::ParamSet& set, const std::strin
       "#include <cstdint>\n\n"
       "#include \"ffdrive/params/param_file.hpp\"\n\n"
       "namespace ffdrive::params {\n\n"
+      "// Boot: ParamStore::load(kCompiledParamFile, kFileSize); a refusal keeps the CAD set.\n"
+      "// clang-format off\n"
       "inline constexpr std::uint8_t kCompiledParamFile[kFileSize] = {\n";
   for (std::size_t i = 0; i < params::kFileSize; ++i) {
     char b[8];
@@ -327,7 +329,7 @@ std::string compiled_params_header(const params::ParamSet& set, const std::strin
     if (i % 12 == 11 || i + 1 == params::kFileSize)
       s += "\n";
   }
-  s += "};\n\n}  // namespace ffdrive::params\n";
+  s += "};\n// clang-format on\n\n}  // namespace ffdrive::params\n";
   return s;
 }
 

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "ffdrive/params/compiled_params.hpp"
 #include "ffdrive/params/param_file.hpp"
 #include "ffdrive/sim/ident_io.hpp"
 
@@ -255,4 +256,15 @@ TEST(ParamFileHost, GeneratedHeaderHoldsTheFileBytes) {
     parsed.push_back(static_cast<std::uint8_t>(std::stoul(h.substr(pos + 2, 2), nullptr, 16)));
   }
   EXPECT_EQ(parsed, b);
+}
+
+TEST(ParamFile, CompiledInFileMatchesThisRobot) {
+  // The generated header the target build compiles in must still pass every check: a change
+  // of the DH table or the gears without regenerating it fails here, not on the arm.
+  params::ParamSet out;
+  ASSERT_EQ(params::parse_param_file(params::kCompiledParamFile, params::kFileSize,
+                                     params::identity_of(robot::nominal()), out),
+            ParamError::kOk);
+  EXPECT_EQ(out.flags, params::kFlagIdentified);
+  EXPECT_GT(out.pi[static_cast<std::size_t>(5 * robot::kParamsPerJoint + robot::kM)], 0.0);
 }
