@@ -43,6 +43,7 @@ TEST(IdentWorkflow, IdentifiedModelPredictsTheGatePathAndTracksLikeTheTruth) {
   sim::ExcitationOptions eopt;
   eopt.iterations = 20;  // the condition number is already ~10 after a few steps; demo runs 300
   eopt.samples_per_period = 200;
+  eopt.periods = 2;  // 10 s of data (the demo takes 15 s): keeps the ASan run bounded
   const sim::Excitation exc = sim::optimise_excitation(cad, bp, eopt);
   std::printf("excitation: %d harmonics of %.2f Hz, %d periods, cond %.1f\n", exc.harmonics,
               exc.base_frequency_Hz, exc.periods, exc.condition_number);
