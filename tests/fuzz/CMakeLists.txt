@@ -47,7 +47,7 @@ if(NOT FFDRIVE_FUZZ_WORKS)
 endif()
 
 set(_fuzz_flags
-    -std=c++20 -O1 -g -fno-omit-frame-pointer -fsanitize=fuzzer,address,undefined
+    -std=c++20 -O2 -g -fno-omit-frame-pointer -fsanitize=fuzzer,address,undefined
     -fno-sanitize-recover=all -Wall -Wextra -DEIGEN_MAX_STATIC_ALIGN_BYTES=0 -DEIGEN_DONT_VECTORIZE
     -I${PROJECT_SOURCE_DIR}/firmware/include -I${PROJECT_SOURCE_DIR}/hal/include
     -I${PROJECT_SOURCE_DIR}/host_sim/include -I${CMAKE_CURRENT_SOURCE_DIR}

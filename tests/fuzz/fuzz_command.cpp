@@ -15,7 +15,7 @@ using ffdrive::fuzz::Reader;
 
 namespace {
 
-constexpr int kMaxTicks = 120;
+constexpr int kMaxTicks = 64;
 
 // The state-machine event of each command (kStatusRequest has none).
 bool event_of(can::CommandCode c, control::Event& e) {

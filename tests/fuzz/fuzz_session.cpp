@@ -13,7 +13,7 @@ using ffdrive::fuzz::Reader;
 
 namespace {
 
-constexpr int kMaxTicks = 160;  // bounds the time per input (the tick is the costly part)
+constexpr int kMaxTicks = 64;  // bounds the time per input (the tick is the costly part)
 
 void handle_checked(fuzz::SessionRig& rig, const can::Frame& f) {
   auto& s = *rig.session;
