@@ -8,9 +8,15 @@ target_include_directories(golden_gen PRIVATE ${PROJECT_SOURCE_DIR}/firmware/tar
                                               ${PROJECT_SOURCE_DIR}/host_sim/include)
 target_link_libraries(golden_gen PRIVATE ffdrive_core)
 ffdrive_strict_warnings(golden_gen)
+# Under ASan+UBSan (Debug) one lap instead of five keeps the run near 15 s.
+set(FFDRIVE_GOLDEN_MIN_TICKS 5200)
+if(FFDRIVE_SANITIZE)
+  set(FFDRIVE_GOLDEN_MIN_TICKS 1000)
+endif()
 foreach(variant fixed float)
   add_test(NAME ${FFDRIVE_TEST_PREFIX}unit.golden_replay_${variant}
-           COMMAND golden_gen ${variant} ${CMAKE_CURRENT_BINARY_DIR}/golden_${variant}.hpp)
+           COMMAND golden_gen ${variant} ${CMAKE_CURRENT_BINARY_DIR}/golden_${variant}.hpp
+                   ${FFDRIVE_GOLDEN_MIN_TICKS})
   set_tests_properties(${FFDRIVE_TEST_PREFIX}unit.golden_replay_${variant} PROPERTIES LABELS unit
                        PASS_REGULAR_EXPRESSION "reproduces every tick")
 endforeach()

@@ -1,7 +1,10 @@
 // Golden tick vectors for the target images (host program; the cross build compiles it with
 // the host compiler and runs it at build time, so a clean clone needs nothing committed).
 //
-//   golden_gen fixed|float OUT.hpp
+//   golden_gen fixed|float OUT.hpp [MIN_TICKS]
+//
+// MIN_TICKS (default 5200) only shortens the run for the sanitizer tree's self-check; the
+// images always get the full recording.
 //
 // Plans the gate path p3 -> p7 -> p8 -> p5 (paper §4: straight lines, S-curve 1.5 m/s,
 // 50 m/s², j = 50·a; IK per 1 ms point) with the core's own planner pieces, then runs the
@@ -11,6 +14,12 @@
 // gate path (Q3.28), the RNEA model and PD gains as exact bit patterns, and per tick the inputs
 // (encoder counts, command) and outputs (motor torque commands as bit patterns, state, power
 // stage, saturation mask, faults).
+
+// The recording integrates the plant with RK4 (80 RNEA calls per tick, 5 400 ticks): keep it
+// optimised in the Debug+ASan tree too (the sanitizers still instrument it).
+#if defined(__GNUC__) && !defined(__clang__) && !defined(__OPTIMIZE__)
+#pragma GCC optimize("O2")
+#endif
 
 #include <cstdint>
 #include <cstdio>
@@ -103,7 +112,7 @@ struct Clock {
 };
 
 template <typename S>
-int generate(const char* variant, const char* out_path) {
+int generate(const char* variant, const char* out_path, std::size_t min_ticks) {
   using Codec = replay::Codec<S>;
   std::vector<traj::JointVecQ28> gate;
   if (!plan_gate(gate))
@@ -130,7 +139,6 @@ int generate(const char* variant, const char* out_path) {
   // The schedule: enable, then per lap set the method, load the lap, start; wait for the end.
   const replay::Command methods[] = {replay::Command::kSetComplete, replay::Command::kSetGravity,
                                      replay::Command::kSetPd};
-  constexpr std::uint32_t kMinTicks = 5200;
   std::vector<Row> rows;
   std::uint32_t lap = 0, holding_since = 0;
   bool was_holding = false;
@@ -146,9 +154,9 @@ int generate(const char* variant, const char* out_path) {
       c = replay::Command::kEnable;
     } else if (holding && t > 1) {
       const std::uint32_t w = t - holding_since;
-      if (rows.size() >= kMinTicks && w >= 100)
+      if (rows.size() >= min_ticks && w >= 100)
         break;
-      if (rows.size() < kMinTicks) {
+      if (rows.size() < min_ticks) {
         if (w == 50)
           c = methods[lap % 3];
         else if (w == 260)  // after the 200-tick method blend
@@ -293,15 +301,16 @@ int generate(const char* variant, const char* out_path) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc != 3) {
-    std::fprintf(stderr, "usage: golden_gen fixed|float OUT.hpp\n");
+  if (argc != 3 && argc != 4) {
+    std::fprintf(stderr, "usage: golden_gen fixed|float OUT.hpp [MIN_TICKS]\n");
     return 2;
   }
   const std::string v = argv[1];
+  const std::size_t min_ticks = argc == 4 ? std::stoul(argv[3]) : 5200u;
   if (v == "fixed")
-    return generate<fixed::Fixed>("fixed", argv[2]);
+    return generate<fixed::Fixed>("fixed", argv[2], min_ticks);
   if (v == "float")
-    return generate<float>("float", argv[2]);
+    return generate<float>("float", argv[2], min_ticks);
   std::fprintf(stderr, "golden_gen: unknown variant %s\n", argv[1]);
   return 2;
 }
