@@ -655,3 +655,23 @@ TEST(FaultInjection, PositionEstimateStopsExtrapolatingOnceTheWatchdogLatched) {
   EXPECT_LE(o.max_settled_drift_rad, kMaxHoldDrift_rad)
       << "controller.hpp read_encoders(): enc.coast() keeps extrapolating after kWatchdog";
 }
+
+// RPDO burst longer than the drive's command timeout (10 SYNCs) while holding: the drive removes
+// torque and latches its fault (statusword bit 3, cleared only by controlword 0x0080). The
+// firmware must notice — a fault of its own within a few ticks of the drive's fault bit — and
+// the arm must not be left unheld while the firmware believes it is holding.
+TEST(FaultInjection, DriveCommandTimeoutIsNoticedByTheFirmware) {
+  Scenario sc;
+  sc.name = "RPDO burst 15 while holding";
+  sc.fw_tx.only_id = can::kDriveCommandId;
+  sc.fw_tx.burst_start_tick = kHoldingTick;
+  sc.fw_tx.burst_ticks = 15;
+  sc.ticks = kHoldingTick + 300;
+  const Outcome o = run(sc);
+  expect_safe(o);
+  EXPECT_GE(o.drive.timeouts, 1u) << "the drive timed out and removed torque";
+  EXPECT_NE(o.hold_start_tick, kNever)
+      << "the firmware latched no fault although the drive removed torque (can_session.hpp "
+         "handle(): the feedback statusword, with the drive's kFault bit, is never looked at)";
+  EXPECT_LE(o.hold_start_tick, kHoldingTick + 15u);
+}
