@@ -26,7 +26,7 @@ void run(const std::vector<JointVec<double>>& q_points, const BusRunConfig& cfg,
   std::unique_ptr<RigidPlant> rigid;
   std::unique_ptr<DrivePlant> drive_plant;
   if (cfg.rigid_plant) {
-    rigid = std::make_unique<RigidPlant>(desc);
+    rigid = std::make_unique<RigidPlant>(desc, cfg.rigid_substeps);
     rigid->reset(q_points.front());
     drive_plant = std::make_unique<RigidDrivePlant>(*rigid, desc);
   } else {

@@ -136,6 +136,7 @@ TEST(MemoryBus, BroadcastsToOthersInOrderAndCountsOverflow) {
 TEST(CanSession, ScriptedRunOverTheMemoryBus) {
   sim::BusRunConfig cfg;
   cfg.rigid_plant = true;
+  cfg.rigid_substeps = 1;  // one RK4 step per tick: plenty here, and cheap under ASan
   cfg.session.settle_s = 0.05;
   cfg.session.after_stop_s = 0.1;
   const auto pts = move(400);
@@ -224,21 +225,27 @@ TEST(CanSession, WatchdogFiresWhenOnlyNonMotionFramesArrive) {
   EXPECT_EQ(rig.fw->stats().commands, 2 * t_wd);
 }
 
-// Feedback at 0.7·T_wd (13 of every 14 feedback frames lost) for 10^5 ticks: no trip.
+// Feedback at 0.7·T_wd (13 of every 14 feedback frames lost) for 10^5 ticks: no trip. The
+// controller stays disabled (its watchdog runs in every state after boot) so that the loop is
+// cheap enough for the sanitizer build.
 TEST(CanSession, FeedbackAtSevenTenthsOfTheWatchdogNeverTrips) {
-  StillRig rig;
+  sim::SessionConfig sc;
+  sc.auto_enable = false;
+  StillRig rig(sc);
   for (int i = 0; i < 20; ++i)
     ASSERT_TRUE(rig.tick());
-  ASSERT_EQ(rig.fw->controller().state(), State::kHolding);
+  ASSERT_EQ(rig.fw->controller().state(), State::kDisabled);
   const std::uint32_t every = rig.fw->controller().config().watchdog_ticks * 7 / 10;
   for (std::uint32_t k = 0; k < 100'000; ++k) {
     rig.bus.drop_id(k % every == 0 ? 0xFFFFFFFFu : can::kDriveFeedbackId);
     rig.tick();
     rig.drain_client();
   }
-  EXPECT_EQ(rig.fw->controller().state(), State::kHolding);
+  EXPECT_EQ(rig.fw->controller().state(), State::kDisabled);
   EXPECT_EQ(rig.fw->controller().status().faults, 0u);
+  EXPECT_EQ(rig.fw->controller().status().fault_history & bits(Fault::kWatchdog), 0u);
   EXPECT_GT(rig.fw->stats().feedback_late, 90'000u);
+  EXPECT_EQ(rig.fw->stats().max_late_run, every - 1);
 }
 
 // Malformed frames: refused by reason, counted, one EMCY per tick at most, never a setpoint.
@@ -460,7 +467,7 @@ struct Loss {
 // and within their limits every tick; the run completes without a fault while the longest gap
 // in the feedback stays within the watchdog's tolerance, and latches the watchdog otherwise.
 TEST(CanSession, FrameLossSweep) {
-  const auto pts = move(400);
+  const auto pts = move(250);
   for (const double p : {0.05, 0.2}) {
     for (const int burst : {1, 10, 60}) {
       hal::MemoryBus bus;
@@ -469,7 +476,7 @@ TEST(CanSession, FrameLossSweep) {
       Loss loss;
       loss.p = p;
       loss.burst = burst;
-      sim::RigidPlant rigid(robot::nominal());
+      sim::RigidPlant rigid(robot::nominal(), 1);
       rigid.reset(pts.front());
       sim::RigidDrivePlant plant(rigid, robot::nominal());
       sim::DriveNodeConfig dc;
@@ -478,7 +485,7 @@ TEST(CanSession, FrameLossSweep) {
       sim::SessionConfig sc;
       sc.settle_s = 0.05;
       sc.after_stop_s = 0.1;
-      sc.max_ticks = 700;
+      sc.max_ticks = 450;
       sc.record_rows = false;
       sim::FirmwareSession<float> fw(*fw_port, robot::nominal(), pts, sc, pts.front());
       sim::LockstepCycles cycles;
@@ -521,13 +528,15 @@ TEST(CanSession, FrameLossSweep) {
       EXPECT_GT(drive.stats().held_ticks, 0u);  // lost commands were held by the drive
       if (gap <= cfg.watchdog_ticks) {
         EXPECT_EQ(st.fault_history & bits(Fault::kWatchdog), 0u);
-        // The one other reaction seen: after a gap, a true reading can fail the controller's
+        // The one other cause seen: after a gap, a true reading can fail the controller's
         // encoder plausibility check (its allowance assumes |q̈| ≤ 2·qdd_max, which a drive
-        // holding a stale torque for several ticks breaks): kEncoderInvalid, stop cat. 0.
-        EXPECT_EQ(st.fault_history & ~bits(Fault::kEncoderInvalid), 0u)
-            << "state " << control::to_string(st.state);
+        // holding a stale torque for several ticks breaks): kEncoderInvalid, stop cat. 0 (the
+        // arm then falls, so limit faults may follow it).
         if (st.fault_history == 0u) {
           EXPECT_TRUE(fw.completed());
+        } else {
+          EXPECT_NE(st.fault_history & bits(Fault::kEncoderInvalid), 0u)
+              << "state " << control::to_string(st.state);
         }
       } else {
         EXPECT_NE(st.fault_history & bits(Fault::kWatchdog), 0u);

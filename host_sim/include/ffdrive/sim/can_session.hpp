@@ -564,6 +564,7 @@ struct BusRunConfig {
   double payload_kg = 3.0;
   DriveNodeConfig drive;
   bool rigid_plant = false;  // tests: the rigid forward-dynamics plant instead of Simbody
+  int rigid_substeps = 10;   // its RK4 steps per tick
 };
 
 struct BusRunResult {
