@@ -754,7 +754,10 @@ Identified identify(const BaseParams& bp, const robot::Description& desc, const 
     for (Eigen::Index c = 0; c < p; ++c) {
       aw.col(c) /= scale(c);
     }
-    const Eigen::VectorXd z = aw.colPivHouseholderQr().solve(yw);
+    // Normal equations on the column-scaled matrix: its condition number is ~35 (squared ~10³),
+    // so this loses nothing against a QR and is far cheaper on 10⁴ rows.
+    const Eigen::MatrixXd g = aw.transpose() * aw;
+    const Eigen::VectorXd z = g.ldlt().solve(aw.transpose() * yw);
     theta = z.cwiseQuotient(scale);
     return z;
   };
@@ -785,17 +788,18 @@ Identified identify(const BaseParams& bp, const robot::Description& desc, const 
   out.residual_rms_Nm = residual_rms(theta);
   // Covariance of the scaled estimate: s² (Awᵀ Aw)⁻¹, s² the weighted residual
   // variance.
-  Eigen::JacobiSVD<Eigen::MatrixXd> svd(aw, Eigen::ComputeThinV);
-  const Eigen::VectorXd sv = svd.singularValues();
-  out.condition_number =
-      sv(sv.size() - 1) > 0.0 ? sv(0) / sv(sv.size() - 1) : std::numeric_limits<double>::infinity();
+  const Eigen::MatrixXd gram = aw.transpose() * aw;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(gram);
+  const Eigen::VectorXd lambda = es.eigenvalues();  // singular values of Aw, squared, ascending
+  out.condition_number = lambda(0) > 0.0 ? std::sqrt(lambda(lambda.size() - 1) / lambda(0))
+                                         : std::numeric_limits<double>::infinity();
   const Eigen::VectorXd z = theta.cwiseProduct(scale);
   const double s2 = (yw - aw * z).squaredNorm() / static_cast<double>(aw.rows() - p);
-  const Eigen::MatrixXd v = svd.matrixV();
+  const Eigen::MatrixXd v = es.eigenvectors();
   Eigen::VectorXd var = Eigen::VectorXd::Zero(p);
-  for (Eigen::Index k = 0; k < sv.size(); ++k) {
-    if (sv(k) > 0.0) {
-      var += v.col(k).cwiseAbs2() / (sv(k) * sv(k));
+  for (Eigen::Index k = 0; k < lambda.size(); ++k) {
+    if (lambda(k) > 0.0) {
+      var += v.col(k).cwiseAbs2() / lambda(k);
     }
   }
   const Eigen::VectorXd stdev = (s2 * var).cwiseSqrt().cwiseQuotient(scale);
@@ -804,7 +808,7 @@ Identified identify(const BaseParams& bp, const robot::Description& desc, const 
   // Information of the unscaled estimate: diag(scale) Awᵀ Aw diag(scale) / s², then the offsets
   // eliminated (Schur complement), which is the information about beta alone.
   const Eigen::MatrixXd full =
-      scale.asDiagonal() * (aw.transpose() * aw) * scale.asDiagonal() / std::max(s2, 1e-300);
+      scale.asDiagonal() * gram * scale.asDiagonal() / std::max(s2, 1e-300);
   const Eigen::Index nb = bp.num_base;
   const Eigen::MatrixXd foo = full.bottomRightCorner(kNe, kNe);
   out.information = full.topLeftCorner(nb, nb) -

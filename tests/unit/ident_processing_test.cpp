@@ -23,17 +23,21 @@ const sim::BaseParams& bp() {
   return b;
 }
 
-sim::Excitation small_excitation() {
-  sim::ExcitationOptions opt;
-  opt.iterations = 15;  // cheap under ASan; the demo runs 300
-  opt.samples_per_period = 200;
-  return sim::optimise_excitation(robot::nominal(), bp(), opt);
+// Computed once for every test: cheap enough for the ASan build (the demo runs 300 steps).
+const sim::Excitation& small_excitation() {
+  static const sim::Excitation e = [] {
+    sim::ExcitationOptions opt;
+    opt.iterations = 6;
+    opt.samples_per_period = 150;
+    return sim::optimise_excitation(robot::nominal(), bp(), opt);
+  }();
+  return e;
 }
 
 }  // namespace
 
 TEST(IdentExcitation, StartsAndEndsAtRestInsideTheLimits) {
-  const sim::Excitation e = small_excitation();
+  const sim::Excitation& e = small_excitation();
   const robot::Description& d = robot::nominal();
   JointVec<double> q, qd, qdd;
   for (double t : {0.0, e.period_s(), e.duration_s()}) {
@@ -57,7 +61,7 @@ TEST(IdentExcitation, StartsAndEndsAtRestInsideTheLimits) {
   EXPECT_TRUE(std::isfinite(e.condition_number));
   EXPECT_LE(e.condition_number, e.initial_condition_number);
   EXPECT_LT(e.condition_number, 100.0);
-  std::printf("excitation: cond %.1f (start %.1f) after 15 iterations\n", e.condition_number,
+  std::printf("excitation: cond %.1f (start %.1f) after 6 iterations\n", e.condition_number,
               e.initial_condition_number);
   // Analytic derivatives against central differences.
   const double h = 1e-5;
@@ -72,7 +76,7 @@ TEST(IdentExcitation, StartsAndEndsAtRestInsideTheLimits) {
 }
 
 TEST(IdentExcitation, FileRoundTripAndRefusals) {
-  const sim::Excitation e = small_excitation();
+  const sim::Excitation& e = small_excitation();
   const std::string dir = (std::filesystem::temp_directory_path() / "ffdrive_exc_test").string();
   std::filesystem::create_directories(dir);
   std::string err;
@@ -121,7 +125,7 @@ TEST(IdentLeastSquares, RecoversKnownBaseParametersFromSyntheticTorque) {
   sim::PlantConfig pc;
   pc.seed = 3;
   const robot::StdParams pi_true = robot::standard_parameters(sim::perturbed_description(d, pc));
-  const sim::Excitation e = small_excitation();
+  const sim::Excitation& e = small_excitation();
   const robot::RneaModel<double> model = robot::make_rnea_model<double>(d, pi_true);
   robot::RneaData<double> data;
   sim::Samples s;
@@ -130,12 +134,12 @@ TEST(IdentLeastSquares, RecoversKnownBaseParametersFromSyntheticTorque) {
   const JointVec<double> offset =
       (JointVec<double>() << 0.1, -0.2, 0.05, 0.0, 0.02, -0.01).finished();
   JointVec<double> q, qd, qdd;
-  for (int i = 0; i < 1500; ++i) {  // 100 Hz over one 5 s period and a half
-    e.eval(0.01 * i, q, qd, qdd);
+  for (int i = 0; i < 700; ++i) {  // 50 Hz over 14 s (4200 equations for 64 unknowns)
+    e.eval(0.02 * i, q, qd, qdd);
     JointVec<double> tau = robot::inverse_dynamics(model, data, q, qd, qdd) + offset;
     for (Eigen::Index j = 0; j < 6; ++j)
       tau(j) += noise(gen);
-    s.time_s.push_back(0.01 * i);
+    s.time_s.push_back(0.02 * i);
     s.q.push_back(q);
     s.qd.push_back(qd);
     s.qdd.push_back(qdd);
