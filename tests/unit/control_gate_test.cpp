@@ -44,7 +44,8 @@ GateRun run_gate(control::Method method, const std::vector<JointVec<double>>& q)
   };
   step();  // boot: the first tick reads the encoders with the torque still off
   EXPECT_EQ(ctrl.enable(), control::Refusal::kNone);
-  for (int i = 0; i < 300; ++i) step();  // settle the 1 ms of free fall before the enable
+  for (int i = 0; i < 300; ++i)
+    step();  // settle the 1 ms of free fall before the enable
   std::size_t next = 0;
   auto feed = [&] {
     while (next < q.size()) {

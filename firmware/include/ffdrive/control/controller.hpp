@@ -457,6 +457,20 @@ class Controller {
       }
     }
     prev_qdd_ref_ = qdd_ref_;
+    // Only what the method applies is computed (the split sweep costs about twice a gravity
+    // pass); during a method blend both laws are in play, so the split sweep runs.
+    if (blend_left_ == 0u) {
+      switch (status_.method) {
+        case Method::kPd:
+          tq.gravity.setZero();
+          return;
+        case Method::kGravity:
+          tq.gravity = feedforward_.gravity(q_mid);
+          return;
+        case Method::kComplete:
+          break;
+      }
+    }
     const auto& terms = feedforward_.terms(q_mid, qd_mid, qdd_mid);
     S w_new = S(1);
     if (blend_left_ > 0u) {

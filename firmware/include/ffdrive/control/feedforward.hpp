@@ -19,6 +19,9 @@ class Feedforward {
     return robot::inverse_dynamics_terms(model_, data_, q, qd, qdd);
   }
 
+  // G(q) alone (eq. 11): one RNEA pass with the gravity chain only.
+  const JointVec<S>& gravity(const JointVec<S>& q) { return robot::gravity(model_, data_, q); }
+
  private:
   const Model& model_;
   robot::RneaData<S> data_;
