@@ -240,3 +240,78 @@ TEST(FixedController, TickMatchesDoubleOnSameInputs) {
   EXPECT_LE(worst, 0.002);
   EXPECT_EQ(fixed::saturation_counters().total(), 0u);
 }
+
+// At the envelope's edge through the real entry point: a reference that zig-zags by 0.99 of
+// the largest step the queue accepts (qd_max·T) demands q̈* ≈ 2·qd_max/T, far above qdd_max.
+// The fixed-point tick clamps every joint to its torque limit, counts the saturated ticks like
+// the double tick does, never exceeds the limit, and its own format does not saturate.
+TEST(FixedController, EnvelopeEdgeReferenceSaturatesTorqueCounted) {
+  const auto& desc = robot::nominal();
+  JointVec<double> pose;
+  pose << 0.3, 0.4, 1.9, 0.2, -0.6, 0.5;
+  const auto gains = control::place_gains<double>(desc, pose);
+  control::Gains<Fixed> gains_fix;
+  gains_fix.kp_Nm_per_rad = gains.kp_Nm_per_rad.cast<Fixed>();
+  gains_fix.kd_Nms_per_rad = gains.kd_Nms_per_rad.cast<Fixed>();
+  const auto m_ref = robot::make_rnea_model<double>(desc);
+  const auto m_fix = robot::make_rnea_model<Fixed>(desc);
+  control::Controller<double> c_ref(
+      control::make_config<double>(desc, gains, control::Method::kComplete), m_ref);
+  control::Controller<Fixed> c_fix(
+      control::make_config<Fixed>(desc, gains_fix, control::Method::kComplete), m_fix);
+  hal::InProcessHal hal;
+  std::array<std::uint32_t, kNumJoints> raw{};
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    const auto& dr = desc.drives[j];
+    raw[j] = static_cast<std::uint32_t>(static_cast<std::int64_t>(
+        std::llround(pose(static_cast<Eigen::Index>(j)) * dr.gear_ratio *
+                     dr.encoder_counts_per_rev / (2.0 * 3.14159265358979323846))));
+  }
+  fixed::reset_saturation_counters();
+  constexpr int kPoints = 60;
+  bool started = false;
+  std::uint32_t ticks_at_limit = 0;
+  for (std::uint32_t t = 0; t < 200; ++t) {
+    if (t == 1) {
+      ASSERT_EQ(c_ref.enable(), control::Refusal::kNone);
+      ASSERT_EQ(c_fix.enable(), control::Refusal::kNone);
+      for (int k = 0; k < kPoints; ++k) {
+        const JointVec<double> q = pose + ((k % 2) == 1 ? 0.99 : 0.0) * desc.qd_max_rad_s * kTick_s;
+        traj::QueuedPoint p;
+        ASSERT_EQ(traj::rad_to_q28(q, p.q_q28), traj::AngleStatus::kOk);
+        p.last = k == kPoints - 1;
+        ASSERT_EQ(c_ref.queue().push(p), traj::RingStatus::kOk);
+        ASSERT_EQ(c_fix.queue().push(p), traj::RingStatus::kOk);
+      }
+    }
+    if (t == 3) {
+      ASSERT_EQ(c_ref.start(), control::Refusal::kNone);
+      ASSERT_EQ(c_fix.start(), control::Refusal::kNone);
+      started = true;
+    }
+    control::TickInput in;
+    in.tick = t;
+    in.encoder_raw = raw;
+    c_ref.tick(in, hal);
+    const auto& o_fix = c_fix.tick(in, hal);
+    ASSERT_EQ(c_ref.state(), c_fix.state()) << "tick " << t;
+    ASSERT_EQ(c_ref.status().saturated_mask, c_fix.status().saturated_mask) << "tick " << t;
+    for (std::size_t j = 0; j < kNumJoints; ++j) {
+      const double joint_Nm =
+          static_cast<double>(o_fix.motor_torque_Nm[j]) * desc.drives[j].gear_ratio;
+      EXPECT_LE(std::abs(joint_Nm), desc.drives[j].peak_joint_torque_Nm() * (1.0 + 1e-9));
+    }
+    if (c_fix.status().saturated_mask == 0x3Fu)
+      ++ticks_at_limit;
+  }
+  EXPECT_TRUE(started);
+  std::printf(
+      "edge reference: %u saturated ticks (double %u), %u with all six joints at the "
+      "limit; fixed-point saturations %u\n",
+      c_fix.status().saturated_ticks, c_ref.status().saturated_ticks, ticks_at_limit,
+      fixed::saturation_counters().total());
+  EXPECT_GT(c_fix.status().saturated_ticks, 20u);
+  EXPECT_EQ(c_fix.status().saturated_ticks, c_ref.status().saturated_ticks);
+  EXPECT_EQ(fixed::saturation_counters().total(), 0u);
+  EXPECT_EQ(c_fix.state(), control::State::kHolding);
+}
