@@ -431,7 +431,7 @@ struct Run {
     sim::BusRunConfig cfg;
     cfg.session = sc;
     cfg.use_float = o.use_float;
-    cfg.seed = o.seed;
+    cfg.plant.seed = o.seed;
     const sim::BusRunResult r = sim::run_over_memory_bus(q_points, cfg);
     if (!sim::write_rows_exact(o.out + "/fw_rows.txt", r.controller_rows,
                                sim::RowHalf::kController) ||

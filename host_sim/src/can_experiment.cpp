@@ -14,14 +14,12 @@ namespace {
 template <typename S>
 void run(const std::vector<JointVec<double>>& q_points, const BusRunConfig& cfg,
          BusRunResult& res) {
-  const robot::Description& desc = robot::nominal();
+  const robot::Description& desc = cfg.description != nullptr ? *cfg.description : robot::nominal();
   auto bus = std::make_unique<hal::MemoryBus>();
   hal::CanPort* fw_port = bus->open();
   hal::CanPort* drive_port = bus->open();
 
-  PlantConfig pc;
-  pc.seed = cfg.seed;
-  pc.payload_kg = cfg.payload_kg;
+  const PlantConfig& pc = cfg.plant;
   std::unique_ptr<Plant> simbody;
   std::unique_ptr<RigidPlant> rigid;
   std::unique_ptr<DrivePlant> drive_plant;
@@ -61,6 +59,10 @@ void run(const std::vector<JointVec<double>>& q_points, const BusRunConfig& cfg,
   res.completed = fw->completed();
   if (res.message.empty())
     res.message = fw->failure();
+  res.final_state = fw->controller().state();
+  res.final_faults = fw->controller().status().faults;
+  res.final_fault_history = fw->controller().status().fault_history;
+  res.saturated_ticks = fw->controller().status().saturated_ticks;
   res.controller_rows = fw->rows();
   res.plant_rows = drive.rows();
   std::string err;
@@ -84,6 +86,38 @@ BusRunResult run_over_memory_bus(const std::vector<JointVec<double>>& q_points,
     run<float>(q_points, config, res);
   else
     run<double>(q_points, config, res);
+  return res;
+}
+
+ExperimentResult run_experiment_over_bus(const std::vector<JointVec<double>>& q_points,
+                                         const ExperimentConfig& config) {
+  ExperimentResult res;
+  if (config.use_model_params) {
+    res.message = "identified model parameters are not supported over the bus yet";
+    return res;
+  }
+  if (q_points.size() < 2) {
+    res.message = "the joint queue needs at least two points";
+    return res;
+  }
+  BusRunConfig b;
+  b.session.method = config.method;
+  b.session.settle_s = config.settle_s;
+  b.session.after_stop_s = config.after_stop_s;
+  b.use_float = config.scalar == Scalar::kFloat;
+  b.plant = config.plant;
+  b.description = &config.controller_description;
+  const BusRunResult r = run_over_memory_bus(q_points, b);
+  res.log = r.log;
+  res.completed = r.completed;
+  res.message = r.ok ? r.message : (r.message.empty() ? "bus run failed" : r.message);
+  res.gains = control::place_gains<double>(config.controller_description, q_points.front());
+  res.final_status.state = r.final_state;
+  res.final_status.method = config.method;
+  res.final_status.faults = r.final_faults;
+  res.final_status.fault_history = r.final_fault_history;
+  res.final_status.saturated_ticks = r.saturated_ticks;
+  res.final_status.tick = static_cast<std::uint32_t>(r.log.empty() ? 0 : r.log.size() - 1);
   return res;
 }
 

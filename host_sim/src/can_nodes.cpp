@@ -159,16 +159,21 @@ void DriveNode::on_command(const can::DriveCommand& c) {
 }
 
 void DriveNode::step_plant() {
-  JointVec<double> motor = JointVec<double>::Zero();
   if (!fault_ && have_command_ && last_command_.controlword == can::kCwEnableOperation) {
+    JointVec<double> motor;
     for (std::size_t j = 0; j < kNumJoints; ++j) {
       // Cyclic synchronous torque: target + offset, both µN·m (exact integer sum).
       const std::int64_t sum = static_cast<std::int64_t>(last_command_.target_torque_uNm[j]) +
                                last_command_.torque_offset_uNm[j];
       motor(static_cast<Eigen::Index>(j)) = static_cast<double>(sum) * 1e-6;
     }
+    plant_.set_motor_torque(motor);
+    powered_ = true;
+  } else if (powered_) {
+    plant_.set_motor_torque(JointVec<double>::Zero());
   }
-  plant_.set_motor_torque(motor);
+  // Never enabled yet: the holding brakes hold the arm (the plant keeps its reset holding
+  // torque), as in sim/experiment.cpp.
   plant_.advance_1ms();
 }
 

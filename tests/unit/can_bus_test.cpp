@@ -544,3 +544,38 @@ TEST(CanSession, FrameLossSweep) {
     }
   }
 }
+
+// run_experiment over the bus against the direct in-process run_experiment on the Simbody
+// plant: the same ticks, the same states, and tracking equal up to the wire's 1 µN·m torque
+// resolution (the one difference between the two paths).
+TEST(CanExperiment, MatchesTheDirectRunWithinTheWireResolution) {
+  sim::ExperimentConfig cfg;
+  cfg.settle_s = 0.05;
+  cfg.after_stop_s = 0.05;
+  const auto pts = move(80);
+  const sim::ExperimentResult direct = sim::run_experiment(pts, cfg);
+  const sim::ExperimentResult bus = sim::run_experiment_over_bus(pts, cfg);
+  ASSERT_TRUE(direct.completed) << direct.message;
+  ASSERT_TRUE(bus.completed) << bus.message;
+  ASSERT_EQ(bus.log.size(), direct.log.size());
+  double max_dq = 0.0, max_err = 0.0;
+  for (std::size_t i = 0; i < bus.log.size(); ++i) {
+    ASSERT_EQ(bus.log[i].state, direct.log[i].state) << "tick " << i;
+    ASSERT_EQ(bus.log[i].q_ref_rad, direct.log[i].q_ref_rad) << "tick " << i;
+    max_dq =
+        std::max(max_dq, (bus.log[i].q_meas_rad - direct.log[i].q_meas_rad).cwiseAbs().maxCoeff());
+    max_err = std::max(max_err,
+                       (direct.log[i].q_ref_rad - direct.log[i].q_meas_rad).cwiseAbs().maxCoeff());
+  }
+  EXPECT_GT(max_err, 1e-4);  // the arm does lag the reference...
+  EXPECT_LT(max_dq, 1e-5);   // ...and the two paths agree far below that
+  EXPECT_EQ(bus.final_status.faults, 0u);
+}
+
+TEST(CanExperiment, RefusesIdentifiedParameters) {
+  sim::ExperimentConfig cfg;
+  cfg.use_model_params = true;
+  const sim::ExperimentResult r = sim::run_experiment_over_bus(move(10), cfg);
+  EXPECT_FALSE(r.completed);
+  EXPECT_NE(r.message.find("not supported"), std::string::npos);
+}

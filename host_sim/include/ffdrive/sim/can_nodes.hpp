@@ -8,7 +8,9 @@
 // feedback TPDO straight away. When no command came for SYNC k, SYNC k+1 runs the millisecond
 // on the previous command (held) before answering; after `command_timeout_syncs` SYNCs without
 // one the drive removes torque (a latched drive fault, cleared by controlword 0x0080). The
-// plant's time is the SYNC count.
+// plant's time is the SYNC count. Until the first "enable operation" the drive's holding
+// brakes hold the arm (the plant keeps the holding torque of its reset); afterwards a drive
+// that is not enabled gives zero torque.
 
 #include <array>
 #include <cstdint>
@@ -134,6 +136,7 @@ class DriveNode {
   bool have_command_ = false;
   std::uint32_t missing_ = 0;
   bool fault_ = false;
+  bool powered_ = false;  // operation was enabled at least once (brakes released)
   bool late_ = false;
   bool stop_requested_ = false;
   bool emcy_sent_this_sync_ = false;

@@ -28,7 +28,9 @@
 #include "ffdrive/robot/description.hpp"
 #include "ffdrive/robot/rnea.hpp"
 #include "ffdrive/sim/can_nodes.hpp"
+#include "ffdrive/sim/experiment.hpp"
 #include "ffdrive/sim/log.hpp"
+#include "ffdrive/sim/plant.hpp"
 
 namespace ffdrive::sim {
 
@@ -559,9 +561,11 @@ struct LockstepCycles {
 
 struct BusRunConfig {
   SessionConfig session;
-  bool use_float = true;   // controller scalar: float (the M4F variant) or double
-  std::uint64_t seed = 1;  // plant seed (PlantConfig defaults otherwise)
-  double payload_kg = 3.0;
+  bool use_float = true;  // controller scalar: float (the M4F variant) or double
+  // The Simbody plant (ffdrive-plant uses the defaults with its --seed and --payload-kg).
+  PlantConfig plant;
+  // The controller's (and the plant's nominal) description; nullptr: robot::nominal().
+  const robot::Description* description = nullptr;
   DriveNodeConfig drive;
   bool rigid_plant = false;  // tests: the rigid forward-dynamics plant instead of Simbody
   int rigid_substeps = 10;   // its RK4 steps per tick
@@ -574,9 +578,18 @@ struct BusRunResult {
   Log controller_rows, plant_rows, log;  // halves and merged
   SessionStats session;
   DriveNodeStats drive;
+  control::State final_state = control::State::kBoot;
+  std::uint32_t final_faults = 0, final_fault_history = 0, saturated_ticks = 0;
 };
 
 BusRunResult run_over_memory_bus(const std::vector<JointVec<double>>& q_points,
                                  const BusRunConfig& config);
+
+// run_experiment (sim/experiment.hpp) over the in-memory bus: the same hold, path and hold,
+// every tick through the CAN protocol (µN·m torques on the wire, split into PD and offset).
+// Fills log, completed, message and gains; final_status carries state, faults and counters
+// only. Identified model parameters (use_model_params) are not supported yet: refused.
+ExperimentResult run_experiment_over_bus(const std::vector<JointVec<double>>& q_points,
+                                         const ExperimentConfig& config);
 
 }  // namespace ffdrive::sim
