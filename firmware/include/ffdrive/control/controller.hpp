@@ -322,7 +322,7 @@ class Controller {
       const std::int64_t q = enc.angle_q28(calibration_[j]);
       const auto i = static_cast<Eigen::Index>(j);
       // Velocity from the exact integer difference of consecutive angles.
-      qd_meas_(i) = traj::q28_to_rad<S>(q - q_q28_(i)) * S(1.0 / kTick_s);
+      qd_meas_(i) = traj::q28_to_rad<S>(q - q_q28_(i)) * inv_T_;
       q_q28_(i) = q;
       status_.q_rad(i) = traj::q28_to_rad<S>(q);
     }
@@ -448,12 +448,11 @@ class Controller {
     JointVec<S> qd_mid = qd_ref_;
     JointVec<S> qdd_mid = qdd_ref_;
     if (config_.feedforward_half_tick_lead) {
-      const S half_T = S(0.5 * kTick_s);
       for (Eigen::Index j = 0; j < kN; ++j) {
         const S dqdd = qdd_ref_(j) - prev_qdd_ref_(j);  // = jerk·T
-        q_mid(j) = q_mid(j) + qd_ref_(j) * half_T + qdd_ref_(j) * (half_T * half_T * S(0.5));
-        qd_mid(j) = qd_mid(j) + qdd_ref_(j) * half_T;
-        qdd_mid(j) = qdd_mid(j) + dqdd * S(0.5);
+        q_mid(j) = q_mid(j) + qd_ref_(j) * half_T_ + qdd_ref_(j) * half_T2_over_2_;
+        qd_mid(j) = qd_mid(j) + qdd_ref_(j) * half_T_;
+        qdd_mid(j) = qdd_mid(j) + dqdd * half_;
       }
     }
     prev_qdd_ref_ = qdd_ref_;
@@ -512,7 +511,7 @@ class Controller {
       // measurement differenced over the same interval. Mixing the five-point q̇* (exact at
       // t_k) with the encoder's backward difference (the mean over the last tick, i.e. at
       // t_k − T/2) would inject Kd·q̈·T/2 of false torque whenever the arm accelerates.
-      const S e_dot = traj::q28_to_rad<S>(e_q28 - prev_error_q28_(j)) * S(1.0 / kTick_s);
+      const S e_dot = traj::q28_to_rad<S>(e_q28 - prev_error_q28_(j)) * inv_T_;
       prev_error_q28_(j) = e_q28;
       tq.pd(j) = config_.gains.kp_Nm_per_rad(j) * e + config_.gains.kd_Nms_per_rad(j) * e_dot;
       if (torque_enabled(status_.state) &&
@@ -583,6 +582,12 @@ class Controller {
     }
   }
 
+  // Constants converted once: a fixed-point S built from a double at run time costs a
+  // soft-float conversion on a core without FPU.
+  const S inv_T_ = S(1.0 / kTick_s);
+  const S half_T_ = S(0.5 * kTick_s);
+  const S half_T2_over_2_ = S(0.125 * kTick_s * kTick_s);
+  const S half_ = S(0.5);
   ControllerConfig<S> config_;
   Feedforward<S> feedforward_;
   ReferenceStage<S> reference_;
