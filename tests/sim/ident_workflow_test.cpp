@@ -41,7 +41,7 @@ TEST(IdentWorkflow, IdentifiedModelPredictsTheGatePathAndTracksLikeTheTruth) {
   const sim::BaseParams bp = sim::compute_base_params(cad);
 
   sim::ExcitationOptions eopt;
-  eopt.iterations = 20;  // the condition number is already ~10 after a few steps; demo runs 300
+  eopt.iterations = 6;  // cond ~19 after a few steps (demo: 300 steps, ~10); cheap under ASan
   eopt.samples_per_period = 200;
   eopt.periods = 2;  // 10 s of data (the demo takes 15 s): keeps the ASan run bounded
   const sim::Excitation exc = sim::optimise_excitation(cad, bp, eopt);
