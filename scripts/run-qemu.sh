@@ -8,9 +8,10 @@ shift 2
 out=$(mktemp)
 trap 'rm -f "$out"' EXIT
 set +e
-# -icount shift=0: one instruction per ns of virtual time, so SysTick and counts are deterministic.
+# -icount shift=0,sleep=off: one instruction per ns of virtual time and no wall-clock time
+# while the core sleeps in wfi, so SysTick and instruction counts are deterministic.
 timeout 600 qemu-system-arm -M "$machine" -nographic -monitor none -serial null \
-  -icount shift=0 -semihosting-config enable=on,target=native -kernel "$image" "$@" >"$out" 2>&1
+  -icount shift=0,sleep=off -semihosting-config enable=on,target=native -kernel "$image" "$@" >"$out" 2>&1
 status=$?
 set -e
 cat "$out"
