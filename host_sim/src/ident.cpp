@@ -672,7 +672,7 @@ ConsistentFit consistent_fit(const BaseParams& bp, const Eigen::VectorXd& beta_h
   double mu = 1e-3;
   const Eigen::Index nx = x.size();
   bool done = false;
-  for (int it = 0; it < 200 && !done; ++it) {
+  for (int it = 0; it < 100 && !done; ++it) {
     fit.iterations = it + 1;
     Eigen::MatrixXd jac(r.size(), nx);
     for (Eigen::Index c = 0; c < nx; ++c) {
@@ -693,7 +693,7 @@ ConsistentFit consistent_fit(const BaseParams& bp, const Eigen::VectorXd& beta_h
       const Eigen::VectorXd rn = residual(xn);
       const double cn = rn.squaredNorm();
       if (std::isfinite(cn) && cn < cost) {
-        done = (cost - cn) < 1e-10 * cost;  // converged
+        done = (cost - cn) < 1e-7 * cost;  // converged: the χ² moves by < 1e-7 relative
         x = xn;
         r = rn;
         cost = cn;
