@@ -96,6 +96,11 @@ ExperimentResult run(const std::vector<JointVec<double>>& q_points, const Experi
     const auto& st = ctrl.status();
     LogRow row;
     record_plant(s, row);
+    // Saturated: the current loop hit its peak, or the controller clamped the command to it
+    // (a command exactly at the limit may not exceed the plant's peak after rounding).
+    for (std::size_t j = 0; j < kNumJoints; ++j) {
+      row.saturated[j] = row.saturated[j] || ((st.saturated_mask >> j) & 1u) != 0u;
+    }
     row.state = static_cast<std::uint8_t>(st.state);
     row.fault_code = static_cast<std::uint16_t>(st.faults & 0xFFFFu);
     row.q_ref_rad = to_double(st.q_ref_rad);

@@ -89,7 +89,8 @@ struct ControllerConfig {
   // counted. A quarter of the peak: full torque to zero in four ticks.
   JointVec<S> torque_rate_limit_Nm_per_tick = JointVec<S>::Constant(S(1e9));
   // Encoder plausibility. A reading whose step differs from the last accepted step by more than
-  // this many counts (twice the joint's acceleration limit over one tick, plus quantisation) is
+  // this many counts (four times the planning acceleration limit over one tick, plus
+  // quantisation: a drive holding a stale torque through a lost frame can exceed qdd_max) is
   // a glitch: rejected and coasted over; two in a row latch kEncoderInvalid.
   std::array<std::int32_t, kNumJoints> max_step_change_counts{};
   // An encoder that repeats its value for `stuck_ticks` ticks while the reference moves faster

@@ -63,7 +63,7 @@ ControllerConfig<S> make_config(const robot::Description& d, const Gains<S>& gai
     c.max_velocity_rad_s(i) = static_cast<S>(1.2 * d.qd_max_rad_s(i));
     const double counts_per_rad = c.counts_per_joint_rev[j] / (2.0 * 3.14159265358979323846);
     c.max_step_change_counts[j] =
-        static_cast<std::int32_t>(2.0 * d.qdd_max_rad_s2(i) * kTick_s * kTick_s * counts_per_rad) +
+        static_cast<std::int32_t>(4.0 * d.qdd_max_rad_s2(i) * kTick_s * kTick_s * counts_per_rad) +
         64;
   }
   c.reference_limits = make_reference_limits(d);
