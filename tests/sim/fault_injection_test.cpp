@@ -30,6 +30,15 @@ using sim::FaultPlan;
 
 namespace {
 
+// Under AddressSanitizer (the host-asan Debug tree) a run costs ≈ 8 ms per tick instead of
+// 40 µs: there the sweeps keep one value each and the rigid plant one RK4 step per tick, so
+// the file stays near a minute; the Release tree runs everything.
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kSanitized = true;
+#else
+constexpr bool kSanitized = false;
+#endif
+
 constexpr std::uint32_t kNever = UINT32_MAX;
 constexpr std::size_t kNoJoint = kNumJoints;
 constexpr double kMaxHoldDrift_rad = 0.01;  // reliability.md: drift while holding, before off
@@ -161,7 +170,7 @@ Outcome run(const Scenario& sc) {
     simbody->reset(start_pose());
     inner = std::make_unique<sim::SimbodyDrivePlant>(*simbody);
   } else {
-    rigid = std::make_unique<sim::RigidPlant>(desc, 2);
+    rigid = std::make_unique<sim::RigidPlant>(desc, kSanitized ? 1 : 2);
     rigid->reset(start_pose());
     inner = std::make_unique<sim::RigidDrivePlant>(*rigid, desc);
   }
@@ -379,6 +388,8 @@ FaultPlan feedback_plan() {
 }  // namespace
 
 TEST(FaultInjection, Baseline) {
+  if (kSanitized)
+    GTEST_SKIP() << "Release tree only (the loss sweep covers it under ASan)";
   Scenario sc;
   sc.name = "baseline";
   const Outcome o = run(sc);
@@ -398,7 +409,8 @@ constexpr std::uint32_t kWatchdogTicks = 20;  // ControllerConfig::watchdog_tick
 // ---- frames lost: random loss 0–20 % on each direction and on every frame ----
 
 TEST(FaultInjection, RandomFeedbackLossUpToTwentyPercentIsCoasted) {
-  for (double p : {0.01, 0.05, 0.10, 0.20}) {
+  for (double p :
+       kSanitized ? std::vector<double>{0.20} : std::vector<double>{0.01, 0.05, 0.10, 0.20}) {
     Scenario sc;
     sc.name = "feedback loss " + std::to_string(static_cast<int>(p * 100)) + " %";
     sc.drive_tx = feedback_plan();
@@ -416,7 +428,9 @@ TEST(FaultInjection, RandomFeedbackLossUpToTwentyPercentIsCoasted) {
 }
 
 TEST(FaultInjection, RandomCommandLossUpToTwentyPercentIsHeldByTheDrive) {
-  for (double p : {0.05, 0.20}) {
+  if (kSanitized)
+    GTEST_SKIP() << "Release tree only (cost under ASan)";
+  for (double p : kSanitized ? std::vector<double>{0.20} : std::vector<double>{0.05, 0.20}) {
     Scenario sc;
     sc.name = "RPDO loss " + std::to_string(static_cast<int>(p * 100)) + " %";
     sc.fw_tx.only_id = can::kDriveCommandId;
@@ -434,6 +448,8 @@ TEST(FaultInjection, RandomCommandLossUpToTwentyPercentIsHeldByTheDrive) {
 }
 
 TEST(FaultInjection, TenPercentLossOfEveryFrameBothWays) {
+  if (kSanitized)
+    GTEST_SKIP() << "Release tree only (cost under ASan)";
   Scenario sc;
   sc.name = "all frames loss 10 %";
   sc.drive_tx.loss_probability = 0.10;
@@ -448,7 +464,9 @@ TEST(FaultInjection, TenPercentLossOfEveryFrameBothWays) {
 // ---- loss bursts 1–50 ticks: coasted up to T_wd, the watchdog at T_wd + 1 ----
 
 TEST(FaultInjection, FeedbackBurstsDuringMotion) {
-  for (std::uint32_t burst : {1u, 5u, 10u, 20u, 21u, 30u, 50u}) {
+  for (std::uint32_t burst : kSanitized
+                                 ? std::vector<std::uint32_t>{20u, 21u}
+                                 : std::vector<std::uint32_t>{1u, 5u, 10u, 20u, 21u, 30u, 50u}) {
     Scenario sc;
     sc.name = "feedback burst " + std::to_string(burst) + " ticks";
     sc.drive_tx = feedback_plan();
@@ -471,6 +489,8 @@ TEST(FaultInjection, FeedbackBurstsDuringMotion) {
 }
 
 TEST(FaultInjection, WatchdogFaultClearsOnlyByCommandOnceFeedbackIsBack) {
+  if (kSanitized)
+    GTEST_SKIP() << "Release tree only (cost under ASan)";
   Scenario sc;
   sc.name = "burst 30, clear, enable";
   sc.drive_tx = feedback_plan();
@@ -486,6 +506,8 @@ TEST(FaultInjection, WatchdogFaultClearsOnlyByCommandOnceFeedbackIsBack) {
 }
 
 TEST(FaultInjection, ClearFaultIsRefusedWhileFeedbackIsStillMissing) {
+  if (kSanitized)
+    GTEST_SKIP() << "Release tree only (cost under ASan)";
   Scenario sc;
   sc.name = "burst 300, clear during it";
   sc.drive_tx = feedback_plan();
@@ -502,6 +524,8 @@ TEST(FaultInjection, ClearFaultIsRefusedWhileFeedbackIsStillMissing) {
 // reliability.md: commands stop while the arm holds: cat. 1 hold with G(q) + damping, drift at
 // most 0.01 rad, torque off after the hold time if the cause persists.
 TEST(FaultInjection, FeedbackLostForGoodWhileHoldingHoldsThenRemovesTorque) {
+  if (kSanitized)
+    GTEST_SKIP() << "Release tree only (cost under ASan)";
   Scenario sc;
   sc.name = "feedback lost while holding";
   sc.drive_tx = feedback_plan();
@@ -523,7 +547,8 @@ TEST(FaultInjection, FeedbackLostForGoodWhileHoldingHoldsThenRemovesTorque) {
 // ---- late frames: 0–5 ms of delay ----
 
 TEST(FaultInjection, ConstantFeedbackDelayIsStaleAndTripsTheWatchdog) {
-  for (std::uint32_t d : {0u, 1u, 2u, 3u, 4u, 5u}) {
+  for (std::uint32_t d : kSanitized ? std::vector<std::uint32_t>{1u}
+                                    : std::vector<std::uint32_t>{0u, 1u, 2u, 3u, 4u, 5u}) {
     Scenario sc;
     sc.name = "feedback delay " + std::to_string(d) + " ms";
     sc.drive_tx = feedback_plan();
@@ -544,7 +569,8 @@ TEST(FaultInjection, ConstantFeedbackDelayIsStaleAndTripsTheWatchdog) {
 }
 
 TEST(FaultInjection, RandomlyDelayedFeedbackIsDiscardedAndCoasted) {
-  for (std::uint32_t d : {1u, 3u, 5u}) {
+  for (std::uint32_t d :
+       kSanitized ? std::vector<std::uint32_t>{3u} : std::vector<std::uint32_t>{1u, 3u, 5u}) {
     Scenario sc;
     sc.name = "30 % of feedback " + std::to_string(d) + " ms late";
     sc.drive_tx = feedback_plan();
@@ -579,6 +605,8 @@ TEST(FaultInjection, DuplicatedFramesAreNeverFedTwice) {
 }
 
 TEST(FaultInjection, ReorderedFramesAreCoasted) {
+  if (kSanitized)
+    GTEST_SKIP() << "Release tree only (cost under ASan)";
   Scenario sc;
   sc.name = "10 % reordered both ways";
   sc.drive_tx.reorder_probability = 0.1;
@@ -595,6 +623,8 @@ TEST(FaultInjection, ReorderedFramesAreCoasted) {
 // ---- the bus going down ----
 
 TEST(FaultInjection, BusDownTripsTheWatchdogAndTheFaultStaysLatched) {
+  if (kSanitized)
+    GTEST_SKIP() << "Release tree only (cost under ASan)";
   Scenario sc;
   sc.name = "bus down 50 ms while holding";
   sc.bus_down_start = kHoldingTick;
@@ -627,6 +657,8 @@ TEST(FaultInjection, StuckEncoderOnAMovingJointLatchesWithinTwoTicksAndCutsTorqu
 }
 
 TEST(FaultInjection, BlockedJointLatchesTheFollowingError) {
+  if (kSanitized)
+    GTEST_SKIP() << "Release tree only (cost under ASan)";
   Scenario sc;
   sc.name = "J2 link blocked (Simbody)";
   sc.locked_joint = 1;
@@ -644,6 +676,8 @@ TEST(FaultInjection, BlockedJointLatchesTheFollowingError) {
 // category-1 hold's PD acts on a position that runs away at the speed of the latch, and the
 // real arm is driven the other way at full torque. The estimate must stop at the latch.
 TEST(FaultInjection, PositionEstimateStopsExtrapolatingOnceTheWatchdogLatched) {
+  if (kSanitized)
+    GTEST_SKIP() << "Release tree only (cost under ASan)";
   Scenario sc;
   sc.name = "feedback lost for good, moving";
   sc.drive_tx = feedback_plan();
@@ -661,6 +695,8 @@ TEST(FaultInjection, PositionEstimateStopsExtrapolatingOnceTheWatchdogLatched) {
 // firmware must notice — a fault of its own within a few ticks of the drive's fault bit — and
 // the arm must not be left unheld while the firmware believes it is holding.
 TEST(FaultInjection, DriveCommandTimeoutIsNoticedByTheFirmware) {
+  if (kSanitized)
+    GTEST_SKIP() << "Release tree only (cost under ASan)";
   Scenario sc;
   sc.name = "RPDO burst 15 while holding";
   sc.fw_tx.only_id = can::kDriveCommandId;
