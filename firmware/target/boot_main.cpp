@@ -1,9 +1,13 @@
-// First image: boots, runs the 1 ms SysTick interrupt for a fixed number of ticks, prints the
-// count through semihosting and exits with a status. Proves startup, vector table, interrupts,
-// the FPU (M4F) and the exit path before the controller tick is wired in.
+// Boot image: validates the dynamic-parameter file compiled into the image (the same parser
+// and checks as a file read from storage: CRC, versions, robot identity), runs the 1 ms
+// SysTick interrupt for a fixed number of ticks, prints through semihosting and exits with a
+// status. Proves startup, vector table, interrupts, the FPU (M4F) and the exit path.
 
 #include <cstdint>
 
+#include "ffdrive/params/compiled_params.hpp"
+#include "ffdrive/params/param_file.hpp"
+#include "ffdrive/robot/description.hpp"
 #include "ffdrive/version.hpp"
 #include "mps2.hpp"
 
@@ -19,6 +23,14 @@ extern "C" void ISR_SysTick() {
 int main() {
   using namespace ffdrive::target;
   semihost_write("ffdrive boot image\n");
+  // The identified parameters compiled in (params/compiled_params.hpp, `ffdrive-ident header`).
+  ffdrive::params::ParamSet params;
+  const ffdrive::params::ParamError pe = ffdrive::params::parse_param_file(
+      ffdrive::params::kCompiledParamFile, ffdrive::params::kFileSize,
+      ffdrive::params::identity_of(ffdrive::robot::nominal()), params);
+  semihost_write("compiled parameters: ");
+  semihost_write(ffdrive::params::to_string(pe));
+  semihost_write("\n");
   systick_start(1000u);
   while (g_ticks < kTicksToRun)
     wait_for_interrupt();
@@ -32,7 +44,7 @@ int main() {
   *p++ = '\n';
   *p = '\0';
   semihost_write(line);
-  const bool ok = g_ticks == kTicksToRun;
+  const bool ok = g_ticks == kTicksToRun && pe == ffdrive::params::ParamError::kOk;
   semihost_write(ok ? "PASS\n" : "FAIL\n");
   return ok ? 0 : 1;
 }
