@@ -30,8 +30,7 @@ using ffdrive::hal::SocketCanPort;
 double now_s() {
   timespec ts{};
   clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<double>(ts.tv_sec) +
-         1e-9 * static_cast<double>(ts.tv_nsec);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
 struct Options {
@@ -41,12 +40,12 @@ struct Options {
   unsigned long seed = 1;
 };
 
-bool parse(int argc, char **argv, Options &o) {
+bool parse(int argc, char** argv, Options& o) {
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (i + 1 >= argc)
       return false;
-    const char *v = argv[++i];
+    const char* v = argv[++i];
     if (k == "--a")
       o.a = v;
     else if (k == "--b")
@@ -72,33 +71,30 @@ bool parse(int argc, char **argv, Options &o) {
     else
       return false;
   }
-  return !o.a.empty() && !o.b.empty() && o.loss >= 0.0 && o.loss <= 1.0 &&
-         o.dup >= 0.0 && o.dup <= 1.0 && o.delay_ms >= 0 &&
-         o.burst_every >= 0 && o.burst_len >= 0;
+  return !o.a.empty() && !o.b.empty() && o.loss >= 0.0 && o.loss <= 1.0 && o.dup >= 0.0 &&
+         o.dup <= 1.0 && o.delay_ms >= 0 && o.burst_every >= 0 && o.burst_len >= 0;
 }
 
 struct Counts {
-  unsigned long forwarded_ab = 0, forwarded_ba = 0, lost = 0, burst_lost = 0,
-                delayed = 0, duplicated = 0, send_failures = 0;
+  unsigned long forwarded_ab = 0, forwarded_ba = 0, lost = 0, burst_lost = 0, delayed = 0,
+                duplicated = 0, send_failures = 0;
 };
 
-} // namespace
+}  // namespace
 
-int main(int argc, char **argv) {
+int main(int argc, char** argv) {
   Options o;
   if (!parse(argc, argv, o)) {
-    std::fprintf(
-        stderr,
-        "usage: ffdrive-canfault --a IF --b IF [--loss P] [--burst-every N "
-        "--burst-len L] [--delay-ms D --delay-p P] [--dup P] [--seed S] "
-        "[--max-s T] "
-        "[--report FILE]\n");
+    std::fprintf(stderr,
+                 "usage: ffdrive-canfault --a IF --b IF [--loss P] [--burst-every N "
+                 "--burst-len L] [--delay-ms D --delay-p P] [--dup P] [--seed S] "
+                 "[--max-s T] "
+                 "[--report FILE]\n");
     return 2;
   }
   SocketCanPort a(o.a.c_str()), b(o.b.c_str());
   if (!a.open() || !b.open()) {
-    std::fprintf(stderr, "ffdrive-canfault: cannot open %s or %s\n",
-                 o.a.c_str(), o.b.c_str());
+    std::fprintf(stderr, "ffdrive-canfault: cannot open %s or %s\n", o.a.c_str(), o.b.c_str());
     return 1;
   }
   std::mt19937_64 rng(o.seed);
@@ -111,8 +107,8 @@ int main(int argc, char **argv) {
   Counts c;
   const double t0 = now_s();
   double stop_at = -1.0;
-  unsigned long from_b = 0; // frames seen from the plant side (burst clock)
-  auto send = [&](SocketCanPort &p, const CanFrame &f) {
+  unsigned long from_b = 0;  // frames seen from the plant side (burst clock)
+  auto send = [&](SocketCanPort& p, const CanFrame& f) {
     if (p.send(f) != CanStatus::kOk)
       ++c.send_failures;
   };
@@ -130,15 +126,13 @@ int main(int argc, char **argv) {
     while (a.receive(f) == CanStatus::kOk) {
       send(b, f);
       ++c.forwarded_ab;
-      if (f.id == ffdrive::can::kNmtId && f.len >= 1 &&
-          f.data[0] == ffdrive::can::kNmtStop)
+      if (f.id == ffdrive::can::kNmtId && f.len >= 1 && f.data[0] == ffdrive::can::kNmtStop)
         stop_at = now_s() + 0.2;
     }
     while (b.receive(f) == CanStatus::kOk) {
       ++from_b;
       if (o.burst_every > 0 &&
-          static_cast<long>(from_b % static_cast<unsigned long>(
-                                         o.burst_every)) < o.burst_len) {
+          static_cast<long>(from_b % static_cast<unsigned long>(o.burst_every)) < o.burst_len) {
         ++c.burst_lost;
         continue;
       }
@@ -147,8 +141,7 @@ int main(int argc, char **argv) {
         continue;
       }
       if (o.delay_ms > 0 && u(rng) < o.delay_p) {
-        delayed.push_back(
-            {now_s() + 1e-3 * static_cast<double>(o.delay_ms), f});
+        delayed.push_back({now_s() + 1e-3 * static_cast<double>(o.delay_ms), f});
         ++c.delayed;
         continue;
       }
@@ -161,13 +154,12 @@ int main(int argc, char **argv) {
     }
   }
   if (!o.report.empty()) {
-    if (std::FILE *r = std::fopen(o.report.c_str(), "w")) {
-      std::fprintf(
-          r,
-          "forwarded_fw_to_plant=%lu\nforwarded_plant_to_fw=%lu\nlost=%lu\n"
-          "burst_lost=%lu\ndelayed=%lu\nduplicated=%lu\nsend_failures=%lu\n",
-          c.forwarded_ab, c.forwarded_ba, c.lost, c.burst_lost, c.delayed,
-          c.duplicated, c.send_failures);
+    if (std::FILE* r = std::fopen(o.report.c_str(), "w")) {
+      std::fprintf(r,
+                   "forwarded_fw_to_plant=%lu\nforwarded_plant_to_fw=%lu\nlost=%lu\n"
+                   "burst_lost=%lu\ndelayed=%lu\nduplicated=%lu\nsend_failures=%lu\n",
+                   c.forwarded_ab, c.forwarded_ba, c.lost, c.burst_lost, c.delayed, c.duplicated,
+                   c.send_failures);
       std::fclose(r);
     }
   }

@@ -182,7 +182,8 @@ std::vector<std::uint8_t> file_with(const params::ParamSet& base, std::size_t fi
 // The parameter file's 84 values: 2·10⁵ generated cases spread over the fields (≈ 2400 per
 // field, the special values among them; a parse checks a 720-byte CRC, so 10⁶ per field would
 // take minutes under the sanitizers).
-// NaN/±Inf -> kNonFinite, the parameters in force kept.
+// NaN/±Inf -> kNonFinite, huge or negative mass/armature -> kOutOfRange, the parameters in
+// force kept.
 TEST(FaultValues, ParameterFileValuesNonFinite) {
   const params::RobotIdentity id = params::identity_of(robot::nominal());
   const params::ParamSet base =
@@ -197,8 +198,14 @@ TEST(FaultValues, ParameterFileValuesNonFinite) {
     const double x = gen.next();
     const auto b = file_with(base, field, x);
     const params::ParamError e = store.load(b.data(), b.size());
+    const std::size_t slot = field % 14u;  // 9: mass, 10: armature (rnea.hpp layout)
     if (std::isnan(x) || std::isinf(x)) {
       ASSERT_EQ(e, params::ParamError::kNonFinite);
+      ASSERT_EQ(store.active().pi, in_force.pi) << "the parameters in force are kept";
+      ++refused;
+    } else if (std::abs(x) > params::kMaxParamMagnitude ||
+               ((slot == 9u || slot == 10u) && x < 0.0)) {
+      ASSERT_EQ(e, params::ParamError::kOutOfRange) << "field " << field << " value " << x;
       ASSERT_EQ(store.active().pi, in_force.pi) << "the parameters in force are kept";
       ++refused;
     } else {
@@ -212,10 +219,9 @@ TEST(FaultValues, ParameterFileValuesNonFinite) {
   EXPECT_GT(refused, 0);
 }
 
-// Finding: the loader checks finiteness only. A file whose values are huge (1e300 kg·m²) or
-// physically impossible (negative mass) passes every check and becomes the feedforward model,
-// so its torques saturate (or turn Inf·0 = NaN inside the RNEA). reliability.md asks for huge
-// values to be refused with a code; params/param_file.hpp has no code for it.
+// A file whose values are huge (1e300 kg·m²) or physically impossible (negative mass) would
+// become the feedforward model and saturate every torque (or turn Inf·0 = NaN inside the RNEA):
+// reliability.md asks for huge values to be refused with a code (kOutOfRange).
 TEST(FaultValues, ParameterFileRefusesHugeAndNegativeMass) {
   const params::RobotIdentity id = params::identity_of(robot::nominal());
   const params::ParamSet base =
@@ -225,7 +231,6 @@ TEST(FaultValues, ParameterFileRefusesHugeAndNegativeMass) {
     const auto b = file_with(base, mass_of_link1, x);
     params::ParamSet out;
     EXPECT_NE(params::parse_param_file(b.data(), b.size(), id, out), params::ParamError::kOk)
-        << "link 1 mass " << x << " kg accepted (params/param_file.hpp parse_param_file checks "
-        << "only finite_bits)";
+        << "link 1 mass " << x << " kg accepted";
   }
 }

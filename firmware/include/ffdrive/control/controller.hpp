@@ -31,6 +31,9 @@ struct TickInput {
   // False when no new feedback arrived for this tick (a lost or late frame on the bus): the
   // controller coasts on the last speed, and latches kWatchdog after watchdog_ticks of it.
   bool feedback_fresh = true;
+  // The drive reports that it removed torque on its own (its fault or command-timeout bit):
+  // latches kDriveFault so the firmware never believes it holds an arm nobody holds.
+  bool drive_fault = false;
 };
 
 template <typename S>
@@ -243,6 +246,8 @@ class Controller {
       c |= bits(Fault::kWatchdog);
     if (outside_position_limits_)
       c |= bits(Fault::kPositionLimit);
+    if (drive_fault_now_)
+      c |= bits(Fault::kDriveFault);
     return c;
   }
 
@@ -277,14 +282,30 @@ class Controller {
       }
     }
     bool implausible = false;
+    bool rereferenced = false;
     for (std::size_t j = 0; j < kNumJoints; ++j) {
       JointEncoder& enc = encoder_[j];
       if (!enc.initialised()) {
         if (fresh)
           enc.init(in.encoder_raw[j]);
       } else if (!fresh) {
-        enc.coast();
+        // Coast at the last speed through a short gap; once the watchdog has latched the
+        // estimate stops where it is (extrapolating further would let the hold's PD chase a
+        // position that runs away at the speed of the latch).
+        if (status_.stale_ticks <= config_.watchdog_ticks) {
+          enc.coast();
+        }
         ++since_accepted_[j];
+      } else if (since_accepted_[j] > config_.watchdog_ticks) {
+        // Feedback is back after the watchdog: the estimate is stale by design, so the reading
+        // re-references the joint instead of being judged against it.
+        // (modular difference from the last accepted reading: exact across any gap shorter
+        // than half the counter range).
+        enc.update(in.encoder_raw[j], 1u + since_accepted_[j]);
+        since_accepted_[j] = 0;
+        glitch_run_[j] = 0;
+        zero_run_[j] = 0;
+        rereferenced = true;
       } else {
         // Ticks since the last accepted reading of this joint (more after coasting).
         const std::uint32_t ticks = 1u + since_accepted_[j];
@@ -326,9 +347,18 @@ class Controller {
       q_q28_(i) = q;
       status_.q_rad(i) = traj::q28_to_rad<S>(q);
     }
-    if (!first_read_done_) {
+    if (!first_read_done_ || rereferenced) {
+      // No speed across a re-reference, and no D-term kick from the position step.
       qd_meas_.setZero();
-      first_read_done_ = fresh;
+      first_read_done_ = first_read_done_ || fresh;
+      if (rereferenced) {
+        // A hold that ran blind holds where the arm really is now (pulling it back to the
+        // point estimated at the latch would move it again).
+        if (fault_holding())
+          fault_hold_q28_ = q_q28_;
+        const auto& target = fault_holding() ? fault_hold_q28_ : ref_q28_;
+        prev_error_q28_ = target - q_q28_;
+      }
     }
     status_.qd_rad_s = qd_meas_;
     if (status_.state == State::kBoot) {
@@ -338,6 +368,10 @@ class Controller {
     }
     if (!encoders_ok_ || implausible)
       raise(Fault::kEncoderInvalid);
+    drive_fault_now_ = in.drive_fault;
+    if (in.drive_fault && (torque_enabled(status_.state) || fault_holding())) {
+      raise(Fault::kDriveFault);
+    }
     if (status_.stale_ticks > config_.watchdog_ticks)
       raise(Fault::kWatchdog);
     // Limits on the measured state, every tick.
@@ -607,6 +641,7 @@ class Controller {
   JointVec<S> prev_qdd_ref_ = JointVec<S>::Zero();
   bool encoders_ok_ = false;
   bool outside_position_limits_ = false;
+  bool drive_fault_now_ = false;
   Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1> fault_hold_q28_ =
       Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1>::Zero();
   std::array<std::uint32_t, kNumJoints> glitch_run_{};

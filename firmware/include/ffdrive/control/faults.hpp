@@ -17,6 +17,7 @@ enum class Fault : std::uint32_t {
   kVelocityLimit = 1u << 6,     // measured joint speed above its limit
   kWatchdog = 1u << 7,          // no valid cyclic feedback/command for the timeout
   kTickOverrun = 1u << 8,       // the tick took longer than its budget (counted, not latched)
+  kDriveFault = 1u << 9,        // a drive removed torque on its own (its fault / timeout bit)
 };
 
 constexpr std::uint32_t bits(Fault f) {
@@ -43,6 +44,7 @@ constexpr StopCategory stop_category(Fault f) {
     case Fault::kPositionLimit:
     case Fault::kVelocityLimit:
     case Fault::kWatchdog:
+    case Fault::kDriveFault:  // the firmware resets the drive and holds; torque off if it persists
       return StopCategory::kCat1;
     case Fault::kTickOverrun:
       return StopCategory::kCat2;
@@ -72,6 +74,8 @@ constexpr const char* to_string(Fault f) {
       return "watchdog";
     case Fault::kTickOverrun:
       return "tick overrun";
+    case Fault::kDriveFault:
+      return "drive fault";
   }
   return "?";
 }

@@ -51,6 +51,11 @@ inline constexpr std::uint32_t kFlagIdentified = 1u;
 inline constexpr char kRobotName[] = "ffdrive-6r-500";
 static_assert(sizeof(kRobotName) <= kRobotNameSize, "robot name must fit its field");
 
+// Largest magnitude of any standard parameter, SI (kg, kg·m, kg·m², N·m, N·m·s/rad): the whole
+// 500 mm arm weighs about 15 kg, so 1e4 leaves four orders of margin while refusing the huge
+// values that would saturate every torque or turn Inf·0 into NaN inside the RNEA.
+inline constexpr double kMaxParamMagnitude = 1e4;
+
 enum class ParamError : std::uint8_t {
   kOk = 0,
   kTruncated,            // fewer bytes than the format needs
@@ -63,6 +68,7 @@ enum class ParamError : std::uint8_t {
   kFingerprintMismatch,  // written for another kinematics/drive set (other DH or gears)
   kBadName,              // robot name not NUL-terminated ASCII
   kNonFinite,            // a NaN or infinite parameter
+  kOutOfRange,           // a magnitude no arm of this class has, or a negative mass/armature
   kBadFlags,             // reserved flag bits set
   kNullBuffer,           // no data given
 };
@@ -91,6 +97,9 @@ inline const char* to_string(ParamError e) {
       return "robot name field is not NUL-terminated printable ASCII";
     case ParamError::kNonFinite:
       return "parameter file holds a NaN or infinite parameter";
+    case ParamError::kOutOfRange:
+      return "parameter file holds a value out of range (|value| > 1e4 SI, or a negative mass "
+             "or armature)";
     case ParamError::kBadFlags:
       return "parameter file sets reserved flag bits";
     case ParamError::kNullBuffer:
@@ -292,6 +301,12 @@ inline ParamError parse_param_file(const std::uint8_t* data, std::size_t size,
       return ParamError::kNonFinite;
     }
     pi[i] = std::bit_cast<double>(bits);
+    // Index 14·j + 9 is link j's mass, 14·j + 10 its armature (robot/rnea.hpp's layout).
+    const std::size_t k = i % 14u;
+    if (pi[i] > kMaxParamMagnitude || pi[i] < -kMaxParamMagnitude ||
+        ((k == 9u || k == 10u) && pi[i] < 0.0)) {
+      return ParamError::kOutOfRange;
+    }
   }
   out.identity = id;
   out.flags = flags;

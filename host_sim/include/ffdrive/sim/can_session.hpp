@@ -113,6 +113,9 @@ class FirmwareSession {
     in.tick = tick_;
     if (have_feedback_) {
       in.encoder_raw = feedback_.position_counts;
+      // The drive removed torque on its own (fault / command timeout): the controller latches
+      // kDriveFault and holds; send_command() resets the drive so the hold has torque.
+      in.drive_fault = (feedback_.statusword & can::sw::kFault) != 0u;
       last_raw_ = in.encoder_raw;
       late_run_ = 0;
       ++stats_.feedback_on_time;
@@ -293,6 +296,9 @@ class FirmwareSession {
     c.seq = tx_seq_++;
     c.sync_counter = sync_counter_;
     c.controlword = out.power_stage_on ? can::kCwEnableOperation : can::kCwShutdown;
+    if (out.power_stage_on && have_feedback_ && (feedback_.statusword & can::sw::kFault) != 0u) {
+      c.controlword = can::kCwFaultReset;  // CiA 402 fault reset; enable follows next tick
+    }
     bool ok = true;
     for (std::size_t j = 0; j < kNumJoints; ++j) {
       const auto i = static_cast<Eigen::Index>(j);
