@@ -124,13 +124,7 @@ void DriveNode::reject(const can::Frame& f, can::Reject r) {
   if (emcy_sent_this_sync_)
     return;  // at most one EMCY per tick: a flood of bad frames must not flood the bus
   emcy_sent_this_sync_ = true;
-  can::Emcy e;
-  e.error_code = r == can::Reject::kWrongLength ? can::kEmcyPdoLength : can::kEmcyCommunication;
-  e.error_register = 0x11;  // generic + communication
-  e.reason = static_cast<std::uint8_t>(r);
-  e.frame_id = static_cast<std::uint16_t>(f.id & 0xFFFFu);
-  e.count =
-      static_cast<std::uint16_t>(stats_.rejects.total > 0xFFFFu ? 0xFFFFu : stats_.rejects.total);
+  const can::Emcy e = can::rejection_emcy(f, r, stats_.rejects.total);
   can::Frame out;
   if (can::encode(can::kDriveNode, e, out) == can::Reject::kNone &&
       port_.send(to_hal(out)) != hal::CanStatus::kOk) {

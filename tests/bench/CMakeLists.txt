@@ -13,7 +13,7 @@ ffdrive_simbody_sources_cxx17(${FFDRIVE_BENCH_SIMBODY})
 
 add_executable(ffdrive_bench ${CMAKE_CURRENT_SOURCE_DIR}/bench_main.cpp
                              ${CMAKE_CURRENT_SOURCE_DIR}/kdl_baseline.cpp ${FFDRIVE_BENCH_SIMBODY})
-target_link_libraries(ffdrive_bench PRIVATE ffdrive_core benchmark::benchmark ${orocos_kdl_LIBRARIES}
+target_link_libraries(ffdrive_bench PRIVATE ffdrive_core ffdrive_sim_lib benchmark::benchmark ${orocos_kdl_LIBRARIES}
                                             ${Simbody_LIBRARIES})
 target_include_directories(ffdrive_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_include_directories(ffdrive_bench SYSTEM PRIVATE ${orocos_kdl_INCLUDE_DIRS}

@@ -6,16 +6,11 @@
 #include <vector>
 
 #include "baselines.hpp"
+#include "ffdrive/sim/simbody_chain.hpp"
 
 namespace ffdrive::bench {
 
-namespace {
-
-SimTK::Vec3 to_simtk(const Vec3<double>& v) {
-  return SimTK::Vec3(v.x(), v.y(), v.z());
-}
-
-}  // namespace
+using sim::to_simtk;
 
 struct SimbodyInverseDynamics::Impl {
   SimTK::MultibodySystem system;
@@ -34,29 +29,10 @@ struct SimbodyInverseDynamics::Impl {
 SimbodyInverseDynamics::SimbodyInverseDynamics(const robot::Description& d)
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
-  SimTK::MobilizedBody parent = m.matter.Ground();
-  for (std::size_t i = 0; i < kNumJoints; ++i) {
-    const robot::DhRow& r = d.dh[i];
-    const robot::LinkInertial l = i + 1 == kNumJoints ? robot::link6_with_payload(d) : d.links[i];
-    // Simbody's MassProperties take the inertia about the body origin.
-    const Mat3<double> io =
-        l.inertia_com_kgm2 + l.mass_kg * (l.com_m.squaredNorm() * Mat3<double>::Identity() -
-                                          l.com_m * l.com_m.transpose());
-    const SimTK::Inertia inertia(io(0, 0), io(1, 1), io(2, 2), io(0, 1), io(0, 2), io(1, 2));
-    SimTK::Body::Rigid body(SimTK::MassProperties(l.mass_kg, to_simtk(l.com_m), inertia));
-    // Craig DH row: fixed frame F = RotX(alpha) TransX(a) RotZ(offset) on the parent, the pin
-    // turns about z_F by q, and the body origin is d further along that z (M = TransZ(-d) in
-    // the body). Rotation built element-wise: R = RotX(alpha) RotZ(offset).
-    const double ca = std::cos(r.alpha_rad), sa = std::sin(r.alpha_rad);
-    const double ct = std::cos(r.offset_rad), st = std::sin(r.offset_rad);
-    const SimTK::Mat33 rf(ct, -st, 0.0, ca * st, ca * ct, -sa, sa * st, sa * ct, ca);
-    const SimTK::Transform x_pf(SimTK::Rotation(rf, true), SimTK::Vec3(r.a_m, 0.0, 0.0));
-    const SimTK::Transform x_bm(SimTK::Vec3(0.0, 0.0, -r.d_m));
-    SimTK::MobilizedBody::Pin pin(parent, x_pf, body, x_bm);
-    m.links.push_back(pin);
-    m.com_m.push_back(to_simtk(l.com_m));
-    m.weight_N.push_back(l.mass_kg * to_simtk(d.gravity_m_s2));
-    parent = pin;
+  for (const sim::ChainLink& c : sim::add_dh_chain(m.matter, d)) {
+    m.links.push_back(c.body);
+    m.com_m.push_back(to_simtk(c.inertial.com_m));
+    m.weight_N.push_back(c.inertial.mass_kg * to_simtk(d.gravity_m_s2));
   }
   m.system.realizeTopology();
   m.state = m.system.getDefaultState();

@@ -333,6 +333,18 @@ constexpr Reject decode(const Frame& f, Reply& m) {
 // ---- EMCY (0x080 + node, classic 8) ----
 //  0 u16 error_code | 2 u8 error_register | 3 u8 reason | 4 u16 frame_id | 6 u16 count
 
+// The EMCY a node sends when it refuses a frame (CiA 301 communication error; a wrong length is
+// a PDO length error): the refused frame's id and reason, and how many it has refused so far.
+constexpr Emcy rejection_emcy(const Frame& refused, Reject r, std::uint32_t refused_total) {
+  Emcy e;
+  e.error_code = r == Reject::kWrongLength ? kEmcyPdoLength : kEmcyCommunication;
+  e.error_register = 0x11;  // generic + communication
+  e.reason = static_cast<std::uint8_t>(r);
+  e.frame_id = static_cast<std::uint16_t>(refused.id & 0xFFFFu);
+  e.count = static_cast<std::uint16_t>(refused_total > 0xFFFFu ? 0xFFFFu : refused_total);
+  return e;
+}
+
 constexpr Reject encode(std::uint8_t node, const Emcy& m, Frame& f) {
   if (node == 0u || node > 0x7Fu)
     return Reject::kUnknownId;

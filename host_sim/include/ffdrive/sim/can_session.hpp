@@ -335,12 +335,7 @@ class FirmwareSession {
     if (emcy_this_tick_)
       return;  // one EMCY per tick at most: a flood of bad frames must not flood the bus
     emcy_this_tick_ = true;
-    can::Emcy e;
-    e.error_code = r == can::Reject::kWrongLength ? can::kEmcyPdoLength : can::kEmcyCommunication;
-    e.error_register = 0x11;  // generic + communication
-    e.reason = static_cast<std::uint8_t>(r);
-    e.frame_id = static_cast<std::uint16_t>(f.id & 0xFFFFu);
-    e.count = saturate16(stats_.rejects.total);
+    const can::Emcy e = can::rejection_emcy(f, r, stats_.rejects.total);
     can::Frame out;
     if (can::encode(can::kFirmwareNode, e, out) == can::Reject::kNone) {
       send(out);
