@@ -199,6 +199,8 @@ int print_bus_load() {
   const Row rows[] = {
       {"ffdrive mapping (six-axis device, CAN FD)", can::kChosenMapping.data(),
        can::kChosenMapping.size(), true},
+      {"the same + torque actual 0x281 (identification runs)", can::kIdentificationMapping.data(),
+       can::kIdentificationMapping.size(), true},
       {"six single-axis drives, classic 8-byte PDOs", can::kPerAxisClassic.data(),
        can::kPerAxisClassic.size(), false},
       {"six single-axis drives, CAN FD PDOs", can::kPerAxisFd.data(), can::kPerAxisFd.size(), true},

@@ -144,6 +144,16 @@ std::string describe_frame(const can::Frame& f) {
         s += fmt(j == 0 ? "%u" : ",%u", m.position_counts[j]);
       return s;
     }
+    case can::kDriveTorqueId: {
+      can::DriveTorque m;
+      const Reject r = can::decode(f, m);
+      if (r != Reject::kNone)
+        return refused(f, r);
+      std::string s = fmt("drive torque actual seq=%u sync=%u torque_mNm=", m.seq, m.sync_counter);
+      for (std::size_t j = 0; j < kNumJoints; ++j)
+        s += fmt(j == 0 ? "%.3f" : ",%.3f", m.torque_actual_uNm[j] * 1e-3);
+      return s;
+    }
     case can::kDriveCommandId: {
       can::DriveCommand m;
       const Reject r = can::decode(f, m);

@@ -22,6 +22,10 @@ bool same(const can::DriveFeedback& a, const can::DriveFeedback& b) {
   return a.seq == b.seq && a.sync_counter == b.sync_counter && a.statusword == b.statusword &&
          a.saturated_mask == b.saturated_mask && a.position_counts == b.position_counts;
 }
+bool same(const can::DriveTorque& a, const can::DriveTorque& b) {
+  return a.seq == b.seq && a.sync_counter == b.sync_counter &&
+         a.torque_actual_uNm == b.torque_actual_uNm;
+}
 bool same(const can::DriveCommand& a, const can::DriveCommand& b) {
   return a.seq == b.seq && a.sync_counter == b.sync_counter && a.controlword == b.controlword &&
          a.target_torque_uNm == b.target_torque_uNm && a.torque_offset_uNm == b.torque_offset_uNm;
@@ -57,6 +61,15 @@ bool in_range(const can::Sync& m) {
 bool in_range(const can::DriveFeedback& m) {
   return m.sync_counter >= 1u && m.sync_counter <= can::kSyncCounterMax &&
          (m.saturated_mask & 0xC0u) == 0u;
+}
+bool in_range(const can::DriveTorque& m) {
+  if (m.sync_counter < 1u || m.sync_counter > can::kSyncCounterMax)
+    return false;
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    if (!can::torque_in_range(m.torque_actual_uNm[j]))
+      return false;
+  }
+  return true;
 }
 bool in_range(const can::DriveCommand& m) {
   if (m.sync_counter < 1u || m.sync_counter > can::kSyncCounterMax ||
@@ -105,6 +118,14 @@ can::DriveFeedback sentinel() {
   m.statusword = 0x1234;
   m.saturated_mask = 0x15;
   m.position_counts = {1, 22, 333, 4444, 55555, 666666};
+  return m;
+}
+template <>
+can::DriveTorque sentinel() {
+  can::DriveTorque m;
+  m.seq = 0xD00D;
+  m.sync_counter = 42;
+  m.torque_actual_uNm = {-6, 5, -4, 3, -2, 1};
   return m;
 }
 template <>
@@ -236,6 +257,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const can::Frame f = fuzz::read_frame(in);
     check_decoder<can::Sync>(f, false);
     check_decoder<can::DriveFeedback>(f, true);
+    check_decoder<can::DriveTorque>(f, true);
     check_decoder<can::DriveCommand>(f, true);
     check_decoder<can::FwStatus>(f, true);
     check_decoder<can::Command>(f, false);

@@ -76,6 +76,12 @@ int main(int argc, char** argv) {
   fb.position_counts = {1000, 0xFFFFFF00u, 42, 0x80000000u, 7, 123456};
   can::encode(fb, f);
   ok &= write(dir + "/codec/feedback", one(f));
+  can::DriveTorque ta;
+  ta.seq = 8;
+  ta.sync_counter = 3;
+  ta.torque_actual_uNm = {250000, -1200000, 800000, -30000, 15000, -2000};
+  can::encode(ta, f);
+  ok &= write(dir + "/codec/torque_actual", one(f));
   can::DriveCommand dc;
   dc.seq = 9;
   dc.sync_counter = 3;

@@ -77,6 +77,21 @@ TEST(CanCodec, RoundTripsEveryMessage) {
     EXPECT_EQ(d.position_counts, c.position_counts);
   }
   {
+    DriveTorque c;
+    c.seq = 65535;
+    c.sync_counter = 1;
+    c.torque_actual_uNm = {0, 1, -1, kMaxTorque_uNm, -kMaxTorque_uNm, 1234567};
+    ASSERT_EQ(encode(c, f), Reject::kNone);
+    EXPECT_EQ(f.id, 0x281u);
+    EXPECT_EQ(f.len, 32);
+    EXPECT_TRUE(f.fd);
+    DriveTorque d;
+    ASSERT_EQ(decode(f, d), Reject::kNone);
+    EXPECT_EQ(d.seq, c.seq);
+    EXPECT_EQ(d.sync_counter, 1);
+    EXPECT_EQ(d.torque_actual_uNm, c.torque_actual_uNm);
+  }
+  {
     Sync d;
     ASSERT_EQ(encode(Sync{240}, f), Reject::kNone);
     EXPECT_EQ(f.id, 0x080u);
@@ -215,6 +230,44 @@ TEST(CanCodec, EveryRuleRefusesWithItsReason) {
   g.len = 24;
   EXPECT_EQ(decode(g, out), Reject::kWrongLength);
 
+  // Torque actual: every rule, and a refused frame leaves the output untouched.
+  DriveTorque ta;
+  ta.sync_counter = 7;
+  ta.torque_actual_uNm = {1, 2, 3, 4, 5, 6};
+  ASSERT_EQ(encode(ta, f), Reject::kNone);
+  DriveTorque tout;
+  tout.seq = 4242;
+  g = f;
+  g.data[3] = 1;
+  EXPECT_EQ(decode(g, tout), Reject::kReservedNonZero);
+  g = f;
+  g.data[31] = 1;
+  EXPECT_EQ(decode(g, tout), Reject::kReservedNonZero);
+  g = f;
+  g.data[2] = 0;
+  EXPECT_EQ(decode(g, tout), Reject::kBadCounter);
+  g = f;
+  g.data[2] = 241;
+  EXPECT_EQ(decode(g, tout), Reject::kBadCounter);
+  g = f;
+  put_i32(g, 4 + 4 * 5, kMaxTorque_uNm + 1);
+  EXPECT_EQ(decode(g, tout), Reject::kTorqueOutOfRange);
+  g = f;
+  g.fd = false;
+  EXPECT_EQ(decode(g, tout), Reject::kWrongFormat);
+  g = f;
+  g.len = 24;
+  EXPECT_EQ(decode(g, tout), Reject::kWrongLength);
+  g = f;
+  g.id = kDriveFeedbackId;
+  EXPECT_EQ(decode(g, tout), Reject::kUnknownId);
+  EXPECT_EQ(tout.seq, 4242);
+  ta.torque_actual_uNm[0] = -kMaxTorque_uNm - 1;
+  EXPECT_EQ(encode(ta, g), Reject::kTorqueOutOfRange);
+  ta.torque_actual_uNm[0] = 0;
+  ta.sync_counter = 0;
+  EXPECT_EQ(encode(ta, g), Reject::kBadCounter);
+
   Command cmd;
   Frame k;
   ASSERT_EQ(encode(Command{CommandCode::kEnable, 1, 0}, k), Reject::kNone);
@@ -327,6 +380,17 @@ void check_canonical(const Frame& f) {
       }
       break;
     }
+    case kDriveTorqueId: {
+      DriveTorque m;
+      if (decode(f, m) == Reject::kNone) {
+        ASSERT_EQ(encode(m, g), Reject::kNone);
+        ASSERT_EQ(g.len, f.len);
+        ASSERT_EQ(std::memcmp(g.data.data(), f.data.data(), f.len), 0);
+        for (std::size_t j = 0; j < kNumJoints; ++j)
+          ASSERT_TRUE(torque_in_range(m.torque_actual_uNm[j]));
+      }
+      break;
+    }
     case kDriveCommandId: {
       DriveCommand m;
       if (decode(f, m) == Reject::kNone) {
@@ -391,9 +455,16 @@ void check_canonical(const Frame& f) {
 // a decoder never reads out of bounds (ASan build), and whatever it accepts is canonical
 // (re-encodes to the same bytes), so no field escapes its range check.
 TEST(CanCodec, RandomAndMutatedFramesIntoEveryDecoder) {
-  const std::uint32_t ids[] = {
-      kNmtId,       kSyncId,    kDriveFeedbackId,       kDriveCommandId,         kFwStatusId,
-      kFwCommandId, kFwReplyId, emcy_id(kFirmwareNode), heartbeat_id(kDriveNode)};
+  const std::uint32_t ids[] = {kNmtId,
+                               kSyncId,
+                               kDriveFeedbackId,
+                               kDriveTorqueId,
+                               kDriveCommandId,
+                               kFwStatusId,
+                               kFwCommandId,
+                               kFwReplyId,
+                               emcy_id(kFirmwareNode),
+                               heartbeat_id(kDriveNode)};
   const std::uint8_t lens[] = {0, 1, 2, 7, 8, 12, 16, 20, 24, 32, 48, 64};
   std::mt19937 rng(11);
   Frame valid[3];
@@ -483,6 +554,12 @@ TEST(CanBusLoad, ChosenMappingFitsCanFdAtHalfLoad) {
   const double fd = bus_load(kChosenMapping.data(), kChosenMapping.size(), kFd1M5M);
   EXPECT_LE(fd, 0.50);
   EXPECT_GT(fd, 0.30);  // 35.0 % (docs/protocol.md)
+  // With the torque-actual TPDO2 of identification runs: one more 32-byte FD frame per tick.
+  const double ident =
+      bus_load(kIdentificationMapping.data(), kIdentificationMapping.size(), kFd1M5M);
+  EXPECT_NEAR(ident - fd, 1000.0 * item_time_s({"", kDriveTorqueLen, true, 1.0}, kFd1M5M), 1e-12);
+  EXPECT_NEAR(ident - fd, 0.1056, 0.0005);  // 105.6 µs per ms
+  EXPECT_LE(ident, 0.50);                   // 45.6 %
   // Classic CAN with the spec's minimal mapping is over 100 % in the worst case (spec §8)...
   EXPECT_GT(bus_load(kSpecMinimalClassic.data(), kSpecMinimalClassic.size(), kClassic1M), 1.0);
   // ...and about 90 % before stuffing: 47 + 6·(47 + 32) + 6·(47 + 16) bits per ms.

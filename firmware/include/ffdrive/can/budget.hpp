@@ -22,6 +22,16 @@ inline constexpr std::array<LoadItem, 5> kChosenMapping{{
     {"heartbeats 0x701, 0x710", kHeartbeatLen, false, 20.0},
 }};
 
+// Identification runs: the same plus the drive's torque-actual TPDO2 every tick.
+inline constexpr std::array<LoadItem, 6> kIdentificationMapping{{
+    {"SYNC 0x080", kSyncLen, false, 1000.0},
+    {"drive feedback 0x181", kDriveFeedbackLen, true, 1000.0},
+    {"drive torque actual 0x281", kDriveTorqueLen, true, 1000.0},
+    {"drive command 0x201", kDriveCommandLen, true, 1000.0},
+    {"firmware status 0x190", kFwStatusLen, true, 100.0},
+    {"heartbeats 0x701, 0x710", kHeartbeatLen, false, 20.0},
+}};
+
 // The same information per axis as six classic-CAN drives (CiA 402 single-axis, 8-byte PDOs:
 // position int32 + statusword + seq; target torque int16 + offset int16 + controlword + seq).
 inline constexpr std::array<LoadItem, 3> kPerAxisClassic{{

@@ -196,6 +196,44 @@ constexpr Reject decode(const Frame& f, DriveCommand& m) {
   return Reject::kNone;
 }
 
+// ---- Drive torque actual (0x281, FD 32) ----
+//  0 u16 seq | 2 u8 sync_counter | 3 u8 reserved | 4 + 4j i32 torque_actual_uNm[j] |
+//  28..31 zero padding
+
+constexpr Reject encode(const DriveTorque& m, Frame& f) {
+  if (m.sync_counter == 0u || m.sync_counter > kSyncCounterMax)
+    return Reject::kBadCounter;
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    if (!torque_in_range(m.torque_actual_uNm[j]))
+      return Reject::kTorqueOutOfRange;
+  }
+  begin(f, kDriveTorqueId, kDriveTorqueLen, true);
+  put_u16(f, 0, m.seq);
+  f.data[2] = m.sync_counter;
+  for (std::size_t j = 0; j < kNumJoints; ++j)
+    put_i32(f, 4 + 4 * j, m.torque_actual_uNm[j]);
+  return Reject::kNone;
+}
+
+constexpr Reject decode(const Frame& f, DriveTorque& m) {
+  if (const Reject r = check_header(f, kDriveTorqueId, kDriveTorqueLen, true); r != Reject::kNone)
+    return r;
+  if (f.data[3] != 0u || !zero_from(f, 28, 32))
+    return Reject::kReservedNonZero;
+  if (f.data[2] == 0u || f.data[2] > kSyncCounterMax)
+    return Reject::kBadCounter;
+  DriveTorque out;
+  out.seq = get_u16(f, 0);
+  out.sync_counter = f.data[2];
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    out.torque_actual_uNm[j] = get_i32(f, 4 + 4 * j);
+    if (!torque_in_range(out.torque_actual_uNm[j]))
+      return Reject::kTorqueOutOfRange;
+  }
+  m = out;
+  return Reject::kNone;
+}
+
 // ---- Firmware status (0x190, FD 20) ----
 //  0 u16 seq | 2 u8 state | 3 u8 method | 4 u16 statusword | 6 u8 last_refusal |
 //  7 u8 saturated_mask | 8 u32 faults | 12 u32 tick | 16 u16 bad_frames | 18 u16 deadline_misses
@@ -203,7 +241,7 @@ constexpr Reject decode(const Frame& f, DriveCommand& m) {
 inline constexpr std::uint8_t kMaxStateCode = 5;         // control::State::kFault
 inline constexpr std::uint8_t kMaxMethodCode = 2;        // control::Method::kComplete
 inline constexpr std::uint8_t kMaxRefusalCode = 6;       // control::Refusal::kNotInternal
-inline constexpr std::uint32_t kFaultBitsMask = 0x1FFu;  // control::Fault bits 0..8
+inline constexpr std::uint32_t kFaultBitsMask = 0x3FFu;  // control::Fault bits 0..9
 
 constexpr Reject check_status_fields(std::uint8_t state, std::uint8_t method, std::uint8_t refusal,
                                      std::uint8_t mask, std::uint32_t faults) {

@@ -39,6 +39,9 @@ constexpr std::uint32_t emcy_id(std::uint8_t node) {
 constexpr std::uint32_t tpdo1_id(std::uint8_t node) {
   return 0x180u + node;
 }
+constexpr std::uint32_t tpdo2_id(std::uint8_t node) {
+  return 0x280u + node;
+}
 constexpr std::uint32_t rpdo1_id(std::uint8_t node) {
   return 0x200u + node;
 }
@@ -53,6 +56,7 @@ constexpr std::uint32_t heartbeat_id(std::uint8_t node) {
 }
 
 inline constexpr std::uint32_t kDriveFeedbackId = tpdo1_id(kDriveNode);  // 0x181
+inline constexpr std::uint32_t kDriveTorqueId = tpdo2_id(kDriveNode);    // 0x281
 inline constexpr std::uint32_t kDriveCommandId = rpdo1_id(kDriveNode);   // 0x201
 inline constexpr std::uint32_t kFwStatusId = tpdo1_id(kFirmwareNode);    // 0x190
 inline constexpr std::uint32_t kFwCommandId = sdo_rx_id(kFirmwareNode);  // 0x610
@@ -62,6 +66,7 @@ inline constexpr std::uint32_t kFwReplyId = sdo_tx_id(kFirmwareNode);    // 0x59
 
 inline constexpr std::uint8_t kSyncLen = 1;            // classic
 inline constexpr std::uint8_t kDriveFeedbackLen = 32;  // CAN FD
+inline constexpr std::uint8_t kDriveTorqueLen = 32;    // CAN FD (28 used, 4 zero padding)
 inline constexpr std::uint8_t kDriveCommandLen = 64;   // CAN FD (56 used, 8 zero padding)
 inline constexpr std::uint8_t kFwStatusLen = 20;       // CAN FD
 inline constexpr std::uint8_t kCommandLen = 8;         // classic or FD
@@ -233,6 +238,16 @@ struct DriveFeedback {
   std::uint16_t statusword = 0;     // sw:: bits
   std::uint8_t saturated_mask = 0;  // bit j: axis j's current loop saturated in the last tick
   std::array<std::uint32_t, kNumJoints> position_counts{};  // motor encoders, wrapping counters
+};
+
+// Drive -> firmware, right after the feedback of each SYNC, only while the drive maps it
+// (identification runs; TPDO2 of node 1, 0x281, FD 32 bytes): the torque each current loop
+// measured at the instant the encoders were latched (current × torque constant, CiA 402
+// "torque actual value" 0x6077, here in µN·m).
+struct DriveTorque {
+  std::uint16_t seq = 0;          // drive's TPDO2 counter, +1 per frame (wraps)
+  std::uint8_t sync_counter = 0;  // the SYNC this answers (as the feedback's)
+  std::array<std::int32_t, kNumJoints> torque_actual_uNm{};  // motor side
 };
 
 // Firmware -> drive, once per SYNC (RPDO1 of node 1, 0x201, FD 64 bytes). The drive applies
