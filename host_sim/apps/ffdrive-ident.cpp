@@ -3,6 +3,7 @@
 //
 //   ffdrive-ident excite   --out EXC.csv               optimised Fourier excitation
 //   ffdrive-ident run      --excitation EXC.csv --out DATA.csv     data run on the plant
+//                          [--can IF]   ... over SocketCAN, with ffdrive-plant as the drive
 //   ffdrive-ident identify --data DATA.csv --out DIR   WLS -> DIR/params.ffp, reports
 //   ffdrive-ident validate --params FILE --out DIR     held-out gate path -> DIR/validation.json
 //   ffdrive-ident header   --params FILE --out FILE.hpp   the target build's compiled-in file
@@ -39,8 +40,11 @@ void usage(std::FILE* f) {
       "           [--seed N]          optimise a Fourier excitation (lowest cond of the\n"
       "                               column-scaled base regressor), write its coefficients\n"
       "  run      --excitation FILE --out FILE [--seed N] [--payload-kg KG]\n"
-      "           [--method gravity|complete] [--torque-noise F]\n"
-      "                               run it on the plant, log encoders and torque at 1 kHz\n"
+      "           [--method gravity|complete] [--torque-noise F] [--can IF]\n"
+      "                               run it on the plant, log encoders and torque at 1 kHz;\n"
+      "                               --can IF: over SocketCAN (lockstep) against\n"
+      "                               `ffdrive-plant --can IF --torque-actual --excitation\n"
+      "                               FILE [--seed N]`, the torque from its TPDO2 0x281\n"
       "  identify --data FILE --out DIR [--cutoff-hz F] [--decimation N] [--truth-seed N]\n"
       "           [--payload-kg KG] [--excitation FILE]\n"
       "                               WLS of the base parameters + friction + offsets;\n"
@@ -214,11 +218,30 @@ int cmd_run(const Args& a) {
   else
     return fail("--method must be gravity or complete, not '" + m + "'");
   opt.progress = !a.has("--quiet");
-  std::printf("ffdrive-ident run: %.1f s excitation on the plant (seed %llu, %s, nominal model)\n",
-              e.duration_s(), static_cast<unsigned long long>(opt.seed), m.c_str());
-  const sim::IdentData d = sim::run_excitation(e, opt, &err);
-  if (d.time_s.empty())
-    return fail("data run failed: " + err);
+  sim::IdentData d;
+  if (a.has("--can")) {
+    const std::string ifname = a.get("--can");
+    // The drive program owns the plant: its --seed sets the truth, ours only the noise here.
+    std::printf(
+        "ffdrive-ident run: %.1f s excitation over %s (lockstep, %s, nominal model; noise seed "
+        "%llu)\n",
+        e.duration_s(), ifname.c_str(), m.c_str(), static_cast<unsigned long long>(opt.seed));
+    sim::CanRunReport rep;
+    d = sim::run_points_over_can(ifname, e.joint_points(), opt, &err, &rep);
+    if (d.time_s.empty())
+      return fail("data run over " + ifname + " failed: " + err);
+    std::printf(
+        "  %u ticks, torque actual in %u, %u frames refused, %u stale; SYNC to answer %.0f us "
+        "mean, %.0f us max\n",
+        rep.ticks, rep.torque_frames, rep.rejected, rep.stale, rep.rtt_mean_us, rep.rtt_max_us);
+  } else {
+    std::printf(
+        "ffdrive-ident run: %.1f s excitation on the plant (seed %llu, %s, nominal model)\n",
+        e.duration_s(), static_cast<unsigned long long>(opt.seed), m.c_str());
+    d = sim::run_excitation(e, opt, &err);
+    if (d.time_s.empty())
+      return fail("data run failed: " + err);
+  }
   if (!sim::write_ident_data(a.get("--out"), d, &err))
     return fail(err);
   std::printf("  %zu samples at 1 kHz -> %s\n", d.time_s.size(), a.get("--out").c_str());
@@ -551,10 +574,10 @@ int main(int argc, char** argv) {
     return cmd_excite(a);
   }
   if (cmd == "run") {
-    if (!parse_args(
-            argc, argv,
-            {"--excitation", "--out", "--seed", "--payload-kg", "--method", "--torque-noise"},
-            {"--quiet"}, a, err))
+    if (!parse_args(argc, argv,
+                    {"--excitation", "--out", "--seed", "--payload-kg", "--method",
+                     "--torque-noise", "--can"},
+                    {"--quiet"}, a, err))
       return fail(err);
     return cmd_run(a);
   }

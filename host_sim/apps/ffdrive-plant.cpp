@@ -17,6 +17,7 @@
 #include "ffdrive/hal/socketcan.hpp"
 #include "ffdrive/sim/can_nodes.hpp"
 #include "ffdrive/sim/can_setup.hpp"
+#include "ffdrive/sim/ident_io.hpp"
 #include "ffdrive/sim/plant.hpp"
 #include "ffdrive/sim/rigid_plant.hpp"
 
@@ -33,6 +34,10 @@ void usage(std::FILE* f) {
                "  --seed N               parameter perturbation and sensor noise (default 1)\n"
                "  --payload-kg KG        true payload (default 3)\n"
                "  --rigid                the rigid forward-dynamics plant instead of Simbody\n"
+               "  --excitation FILE      an identification run (ffdrive-ident excite): the arm\n"
+               "                         starts at the excitation's first point, not the path's\n"
+               "  --torque-actual        map TPDO2 0x281: the measured motor torques after each\n"
+               "                         feedback (what ffdrive-ident run --can logs)\n"
                "  --command-timeout N    SYNCs without a command before torque off (default 10)\n"
                "  --idle-timeout-s T     give up after T s without a frame (default 60)\n"
                "  --out DIR              plant_rows.txt, plant_report.txt (default .)\n");
@@ -52,9 +57,9 @@ double now_s() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string can_if, points_file, path_list, out = ".";
+  std::string can_if, points_file, path_list, excitation_file, out = ".";
   double seed = 1.0, payload_kg = 3.0, command_timeout = 10.0, idle_timeout_s = 60.0;
-  bool rigid = false;
+  bool rigid = false, torque_actual = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&](const char* name) -> const char* {
@@ -84,6 +89,10 @@ int main(int argc, char** argv) {
       number("--payload-kg", 0, 10, payload_kg);
     else if (a == "--rigid")
       rigid = true;
+    else if (a == "--excitation")
+      excitation_file = value("--excitation");
+    else if (a == "--torque-actual")
+      torque_actual = true;
     else if (a == "--command-timeout")
       number("--command-timeout", 1, 1000, command_timeout);
     else if (a == "--idle-timeout-s")
@@ -109,8 +118,16 @@ int main(int argc, char** argv) {
 
   std::vector<JointVec<double>> q_points;
   std::string err;
-  if (!sim::plan_for_run(points_file, path_list, q_points, err))
+  if (!excitation_file.empty()) {
+    if (!points_file.empty() || !path_list.empty())
+      return fail("--excitation excludes --points and --path (the arm starts at its first point)");
+    sim::Excitation e;
+    if (!sim::read_excitation(excitation_file, e, &err))
+      return fail(err);
+    q_points = e.joint_points();
+  } else if (!sim::plan_for_run(points_file, path_list, q_points, err)) {
     return fail(err);
+  }
 
   hal::SocketCanPort port(can_if.c_str());
   if (!port.open()) {
@@ -135,6 +152,7 @@ int main(int argc, char** argv) {
   }
   sim::DriveNodeConfig dc;
   dc.command_timeout_syncs = static_cast<std::uint32_t>(command_timeout);
+  dc.send_torque_actual = torque_actual;
   sim::DriveNode drive(port, *plant, dc);  // sends the boot-up heartbeat
   std::fprintf(stderr, "ffdrive-plant: node 1 on %s, %s plant at the path's first point\n",
                can_if.c_str(), rigid ? "rigid" : "Simbody");
@@ -182,6 +200,8 @@ int main(int argc, char** argv) {
   kv("rejected", s.rejects.total);
   kv("ignored", s.ignored);
   kv("send_failures", s.send_failures);
+  kv("torque_frames", s.torque_frames);
+  kv("torque_unencodable", s.torque_unencodable);
   kv("port_buffer_full", port.stats().buffer_full);
   kv("port_error_frames", port.stats().error_frames);
   kv("port_network_down", port.stats().network_down);

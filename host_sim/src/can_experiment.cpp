@@ -45,8 +45,9 @@ void run(const std::vector<JointVec<double>>& q_points, const BusRunConfig& cfg,
     fw->begin_tick();
     drive.service();
     fw->drain();
-    if (!fw->feedback_ready()) {
-      res.message = "no feedback from the drive node in lockstep";
+    if (!fw->inputs_ready()) {
+      res.message = fw->feedback_ready() ? "no torque actual (0x281) from the drive node"
+                                         : "no feedback from the drive node in lockstep";
       break;
     }
     cycles.cycles += 1000;

@@ -32,6 +32,9 @@ std::uint8_t SimbodyDrivePlant::saturated_mask() const {
   }
   return m;
 }
+JointVec<double> SimbodyDrivePlant::motor_torque_actual_Nm() const {
+  return plant_.sensors().motor_torque_actual_Nm;
+}
 void SimbodyDrivePlant::record(LogRow& row) const {
   record_plant(plant_.sensors(), row);
 }
@@ -49,13 +52,18 @@ void RigidDrivePlant::advance_1ms() {
 std::array<std::uint32_t, kNumJoints> RigidDrivePlant::encoders() const {
   return plant_.encoder_raw();
 }
+JointVec<double> RigidDrivePlant::motor_torque_actual_Nm() const {
+  JointVec<double> m;
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    const auto i = static_cast<Eigen::Index>(j);
+    m(i) = torque_joint_Nm_(i) / desc_.drives[j].gear_ratio;
+  }
+  return m;
+}
 void RigidDrivePlant::record(LogRow& row) const {
   row.time_s = time_s_;
   row.q_link_true_rad = plant_.q();
-  for (std::size_t j = 0; j < kNumJoints; ++j) {
-    const auto i = static_cast<Eigen::Index>(j);
-    row.motor_torque_actual_Nm(i) = torque_joint_Nm_(i) / desc_.drives[j].gear_ratio;
-  }
+  row.motor_torque_actual_Nm = motor_torque_actual_Nm();
 }
 
 // ---- Drive node ----
@@ -111,7 +119,8 @@ void DriveNode::handle(const can::Frame& f) {
   const std::uint32_t id = f.id;
   const bool protocol = id == can::kFwStatusId || id == can::kFwCommandId ||
                         id == can::kFwReplyId || id == can::emcy_id(can::kFirmwareNode) ||
-                        id == can::heartbeat_id(can::kFirmwareNode) || id == can::kDriveFeedbackId;
+                        id == can::heartbeat_id(can::kFirmwareNode) ||
+                        id == can::kDriveFeedbackId || id == can::kDriveTorqueId;
   if (protocol) {
     ++stats_.ignored;
     return;
@@ -219,11 +228,34 @@ void DriveNode::on_sync(const can::Sync& s) {
   can::Frame out;
   if (can::encode(fb, out) != can::Reject::kNone || port_.send(to_hal(out)) != hal::CanStatus::kOk)
     ++stats_.send_failures;
+  if (config_.send_torque_actual)
+    send_torque_actual(s.counter);
   if (config_.record_rows) {
     LogRow row;
     plant_.record(row);
     rows_.push_back(row);
   }
+}
+
+// The torque the current loops deliver at the instant the encoders were latched (TPDO2).
+void DriveNode::send_torque_actual(std::uint8_t sync_counter) {
+  can::DriveTorque t;
+  t.seq = torque_seq_++;
+  t.sync_counter = sync_counter;
+  const JointVec<double> m = plant_.motor_torque_actual_Nm();
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    if (can::torque_to_uNm(m(static_cast<Eigen::Index>(j)), t.torque_actual_uNm[j]) !=
+        can::Reject::kNone) {
+      ++stats_.torque_unencodable;  // never a clamped value on the wire: the frame is skipped
+      return;
+    }
+  }
+  can::Frame out;
+  if (can::encode(t, out) != can::Reject::kNone || port_.send(to_hal(out)) != hal::CanStatus::kOk) {
+    ++stats_.send_failures;
+    return;
+  }
+  ++stats_.torque_frames;
 }
 
 // ---- Exact row files ----

@@ -51,6 +51,7 @@ class StillPlant final : public sim::DrivePlant {
   void advance_1ms() override { ++steps; }
   std::array<std::uint32_t, kNumJoints> encoders() const override { return raw_; }
   std::uint8_t saturated_mask() const override { return 0; }
+  JointVec<double> motor_torque_actual_Nm() const override { return last_torque; }
   void record(sim::LogRow& row) const override { row.time_s = static_cast<double>(steps) * 1e-3; }
   JointVec<double> last_torque = JointVec<double>::Zero();
   std::uint64_t steps = 0;
@@ -160,6 +161,68 @@ TEST(CanSession, ScriptedRunOverTheMemoryBus) {
     ASSERT_EQ(a.log[i].tau_command_Nm, b.log[i].tau_command_Nm) << "tick " << i;
     ASSERT_EQ(a.log[i].q_meas_rad, b.log[i].q_meas_rad) << "tick " << i;
   }
+}
+
+// The torque-actual TPDO2 (identification runs): every tick's row gets the drive's measured
+// torque of that SYNC (to the wire's 1 µN·m), and it never changes what the controller does.
+TEST(CanSession, TorqueActualReachesTheRowsAndNeverTheControl) {
+  sim::BusRunConfig cfg;
+  cfg.rigid_plant = true;
+  cfg.rigid_substeps = 1;
+  cfg.session.settle_s = 0.05;
+  cfg.session.after_stop_s = 0.05;
+  const auto pts = move(200);
+  const sim::BusRunResult plain = sim::run_over_memory_bus(pts, cfg);
+  ASSERT_TRUE(plain.ok) << plain.message;
+  EXPECT_EQ(plain.session.torque_on_time, 0u);
+  cfg.drive.send_torque_actual = true;
+  cfg.session.expect_torque_actual = true;
+  const sim::BusRunResult mapped = sim::run_over_memory_bus(pts, cfg);
+  ASSERT_TRUE(mapped.ok) << mapped.message;
+  EXPECT_EQ(mapped.session.rejects.total, 0u);
+  EXPECT_EQ(mapped.session.torque_on_time, mapped.session.ticks);
+  EXPECT_EQ(mapped.session.torque_missing, 0u);
+  EXPECT_EQ(mapped.session.stale_torque, 0u);
+  EXPECT_EQ(mapped.drive.torque_frames, mapped.drive.syncs);
+  ASSERT_EQ(mapped.controller_rows.size(), plain.controller_rows.size());
+  ASSERT_EQ(mapped.plant_rows.size(), mapped.controller_rows.size());
+  double max_diff_Nm = 0.0, max_abs_Nm = 0.0;
+  for (std::size_t i = 0; i < mapped.controller_rows.size(); ++i) {
+    ASSERT_EQ(mapped.controller_rows[i].tau_command_Nm, plain.controller_rows[i].tau_command_Nm)
+        << "tick " << i;
+    const JointVec<double>& bus = mapped.controller_rows[i].motor_torque_actual_Nm;
+    const JointVec<double>& truth = mapped.plant_rows[i].motor_torque_actual_Nm;
+    max_diff_Nm = std::max(max_diff_Nm, (bus - truth).cwiseAbs().maxCoeff());
+    max_abs_Nm = std::max(max_abs_Nm, truth.cwiseAbs().maxCoeff());
+  }
+  EXPECT_LE(max_diff_Nm, 0.5e-6 + 1e-12);  // rounding to 1 µN·m, nothing else
+  EXPECT_GT(max_abs_Nm, 0.05);             // and the torques are not trivially zero
+}
+
+// A session that expects the torque actual of a drive that does not map it: the feedback is
+// there, the inputs are not; such ticks are counted, never silently filled.
+TEST(CanSession, MissingTorqueActualIsCounted) {
+  sim::SessionConfig sc;
+  sc.expect_torque_actual = true;
+  StillRig rig(sc);
+  rig.fw->begin_tick();
+  rig.drive->service();
+  rig.fw->drain();
+  EXPECT_TRUE(rig.fw->feedback_ready());
+  EXPECT_FALSE(rig.fw->inputs_ready());
+  rig.cycles.cycles += 1000;
+  rig.fw->finish_tick(rig.cycles);
+  EXPECT_EQ(rig.fw->stats().torque_missing, 1u);
+  EXPECT_EQ(rig.fw->stats().torque_on_time, 0u);
+  // A torque actual for another SYNC is stale, not taken.
+  rig.fw->begin_tick();
+  can::DriveTorque t;
+  t.sync_counter = 200;
+  can::Frame f;
+  ASSERT_EQ(can::encode(t, f), can::Reject::kNone);
+  rig.fw->handle(f);
+  EXPECT_EQ(rig.fw->stats().stale_torque, 1u);
+  EXPECT_EQ(rig.fw->stats().rejects.total, 0u);
 }
 
 TEST(CanSession, CommandFramesCarryTheSplitTorque) {

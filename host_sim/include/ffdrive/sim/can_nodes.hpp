@@ -51,6 +51,8 @@ class DrivePlant {
   virtual void advance_1ms() = 0;
   virtual std::array<std::uint32_t, kNumJoints> encoders() const = 0;
   virtual std::uint8_t saturated_mask() const = 0;
+  // What the current loops deliver now (motor side): the drive's measured torque.
+  virtual JointVec<double> motor_torque_actual_Nm() const = 0;
   virtual void record(LogRow& row) const = 0;  // the plant's half of a log row
 };
 
@@ -61,6 +63,7 @@ class SimbodyDrivePlant final : public DrivePlant {
   void advance_1ms() override;
   std::array<std::uint32_t, kNumJoints> encoders() const override;
   std::uint8_t saturated_mask() const override;
+  JointVec<double> motor_torque_actual_Nm() const override;
   void record(LogRow& row) const override;
 
  private:
@@ -75,6 +78,7 @@ class RigidDrivePlant final : public DrivePlant {
   void advance_1ms() override;
   std::array<std::uint32_t, kNumJoints> encoders() const override;
   std::uint8_t saturated_mask() const override { return 0; }
+  JointVec<double> motor_torque_actual_Nm() const override;
   void record(LogRow& row) const override;
 
  private:
@@ -88,19 +92,23 @@ struct DriveNodeConfig {
   // SYNCs without a valid command before the drive removes torque (cat. 0 on the drive side).
   std::uint32_t command_timeout_syncs = 10;
   bool record_rows = true;  // keep the plant's half of each tick's log row
+  // Map the torque-actual TPDO2 (0x281): sent right after each feedback (identification).
+  bool send_torque_actual = false;
 };
 
 struct DriveNodeStats {
   std::uint32_t syncs = 0;
-  std::uint32_t sync_gaps = 0;       // SYNC counter jumped (SYNCs lost on the way)
-  std::uint32_t commands = 0;        // valid commands taken
-  std::uint32_t stale_commands = 0;  // valid, but for an older SYNC (late)
-  std::uint32_t held_ticks = 0;      // ticks advanced with the previous command (none came)
-  std::uint32_t timeouts = 0;        // command timeouts (torque removed)
-  std::uint32_t ignored = 0;         // protocol frames addressed to other nodes
-  std::uint32_t send_failures = 0;   // feedback or EMCY not accepted by the port
-  can::RejectCounters rejects;       // refused frames by reason
-  can::SeqTracker command_seq;       // loss / duplicates / reordering of the RPDO
+  std::uint32_t sync_gaps = 0;           // SYNC counter jumped (SYNCs lost on the way)
+  std::uint32_t commands = 0;            // valid commands taken
+  std::uint32_t stale_commands = 0;      // valid, but for an older SYNC (late)
+  std::uint32_t held_ticks = 0;          // ticks advanced with the previous command (none came)
+  std::uint32_t timeouts = 0;            // command timeouts (torque removed)
+  std::uint32_t ignored = 0;             // protocol frames addressed to other nodes
+  std::uint32_t send_failures = 0;       // feedback or EMCY not accepted by the port
+  std::uint32_t torque_frames = 0;       // torque-actual TPDO2 frames sent
+  std::uint32_t torque_unencodable = 0;  // a measured torque outside the field: frame not sent
+  can::RejectCounters rejects;           // refused frames by reason
+  can::SeqTracker command_seq;           // loss / duplicates / reordering of the RPDO
 };
 
 class DriveNode {
@@ -121,6 +129,7 @@ class DriveNode {
   void on_sync(const can::Sync& s);
   void on_command(const can::DriveCommand& c);
   void step_plant();
+  void send_torque_actual(std::uint8_t sync_counter);
   void reject(const can::Frame& f, can::Reject r);
   std::uint16_t statusword() const;
 
@@ -141,6 +150,7 @@ class DriveNode {
   bool stop_requested_ = false;
   bool emcy_sent_this_sync_ = false;
   std::uint16_t tx_seq_ = 0;
+  std::uint16_t torque_seq_ = 0;
 };
 
 // ---- Exact per-tick row files: every double as a C99 hex float, so a file read back gives

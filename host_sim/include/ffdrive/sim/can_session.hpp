@@ -48,6 +48,9 @@ struct SessionConfig {
   std::uint32_t heartbeat_period_ticks = 100;  // heartbeat (10 Hz)
   std::array<std::int64_t, kNumJoints> encoder_zero_counts{};
   bool record_rows = true;
+  // The drive maps its torque-actual TPDO2 (0x281, identification runs): a lockstep caller
+  // waits for it too (inputs_ready()), and each row records it as motor_torque_actual_Nm.
+  bool expect_torque_actual = false;
 };
 
 struct SessionStats {
@@ -57,6 +60,9 @@ struct SessionStats {
   std::uint32_t feedback_failed = 0;   // ticks with the encoder read reported failed
   std::uint32_t max_late_run = 0;      // longest run of consecutive late ticks
   std::uint32_t stale_feedback = 0;    // feedback for an older SYNC (arrived too late)
+  std::uint32_t torque_on_time = 0;    // ticks with the drive's torque actual of their SYNC
+  std::uint32_t torque_missing = 0;    // expected (expect_torque_actual) but not there
+  std::uint32_t stale_torque = 0;      // torque actual for an older SYNC, or a duplicate
   std::uint32_t commands = 0;          // client commands executed
   std::uint32_t commands_refused = 0;  // executed but refused by the state machine
   std::uint32_t ignored = 0;           // protocol frames for other nodes
@@ -88,6 +94,7 @@ class FirmwareSession {
   void begin_tick() {
     sync_counter_ = can::next_sync_counter(sync_counter_);
     have_feedback_ = false;
+    have_torque_ = false;
     emcy_this_tick_ = false;
     can::Frame f;
     if (can::encode(can::Sync{sync_counter_}, f) == can::Reject::kNone)
@@ -106,6 +113,10 @@ class FirmwareSession {
   }
 
   bool feedback_ready() const { return have_feedback_; }
+  // Everything a lockstep tick waits for: the feedback, and the torque actual when expected.
+  bool inputs_ready() const {
+    return have_feedback_ && (!cfg_.expect_torque_actual || have_torque_);
+  }
 
   template <typename CycleCounter>
   void finish_tick(CycleCounter& clock) {
@@ -130,6 +141,10 @@ class FirmwareSession {
     }
     if (late_run_ > stats_.max_late_run)
       stats_.max_late_run = late_run_;
+    if (have_torque_)
+      ++stats_.torque_on_time;
+    else if (cfg_.expect_torque_actual)
+      ++stats_.torque_missing;
 
     const control::TickOutput<S>& out = ctrl_.tick(in, clock);
     send_command(out);
@@ -168,6 +183,19 @@ class FirmwareSession {
         }
         feedback_ = fb;
         have_feedback_ = true;
+        return;
+      }
+      case can::kDriveTorqueId: {
+        can::DriveTorque t;
+        const can::Reject r = can::decode(f, t);
+        if (r != can::Reject::kNone)
+          return reject(f, r);
+        if (t.sync_counter != sync_counter_ || have_torque_) {
+          ++stats_.stale_torque;  // measured torque is telemetry: never fed to the controller
+          return;
+        }
+        torque_ = t;
+        have_torque_ = true;
         return;
       }
       case can::kFwCommandId: {
@@ -522,6 +550,11 @@ class FirmwareSession {
     row.tau_coriolis_Nm = st.torque.coriolis.template cast<double>();
     row.tau_friction_Nm = st.torque.friction.template cast<double>();
     row.tau_command_Nm = st.torque.command.template cast<double>();
+    if (have_torque_) {
+      for (std::size_t j = 0; j < kNumJoints; ++j)
+        row.motor_torque_actual_Nm(static_cast<Eigen::Index>(j)) =
+            static_cast<double>(torque_.torque_actual_uNm[j]) * 1e-6;
+    }
     rows_.push_back(row);
   }
 
@@ -539,6 +572,8 @@ class FirmwareSession {
   std::uint16_t tx_seq_ = 0, status_seq_ = 0;
   bool have_feedback_ = false;
   can::DriveFeedback feedback_;
+  bool have_torque_ = false;
+  can::DriveTorque torque_;
   std::array<std::uint32_t, kNumJoints> last_raw_{};
   std::uint32_t late_run_ = 0;
   bool emcy_this_tick_ = false;

@@ -174,6 +174,10 @@ class FaultyDrivePlant final : public DrivePlant {
     return e;
   }
   std::uint8_t saturated_mask() const override { return inner_.saturated_mask(); }
+  JointVec<double> motor_torque_actual_Nm() const override {
+    catch_up();
+    return inner_.motor_torque_actual_Nm();
+  }
   void record(LogRow& row) const override { inner_.record(row); }
 
   // Runs the plant up to the due milliseconds when the drive did not.

@@ -105,6 +105,22 @@ struct IdentData {
 IdentData run_points(const std::vector<JointVec<double>>& points, const RunOptions& opt,
                      std::string* message);
 IdentData run_excitation(const Excitation& e, const RunOptions& opt, std::string* message);
+// The same data run over SocketCAN (vcan0, can0, ...): this process is the firmware node (the
+// session of sim/can_session.hpp: SYNC, double controller, lockstep), `ffdrive-plant --can IF
+// --torque-actual --excitation FILE` the six-axis drive; the measured motor torque arrives in
+// the drive's TPDO2 (0x281, docs/protocol.md) at 1 µN·m resolution, the encoders in its
+// feedback. The same rows and the same added noise as run_points. Empty data and a message
+// when the bus or the run failed (no drive, no torque actual, a fault).
+struct CanRunReport {
+  std::uint32_t ticks = 0;
+  std::uint32_t torque_frames = 0;  // ticks with the torque actual of their SYNC
+  std::uint32_t rejected = 0;       // frames refused by the codec
+  std::uint32_t stale = 0;          // feedback / torque for an older SYNC
+  double rtt_mean_us = 0.0, rtt_max_us = 0.0;
+};
+IdentData run_points_over_can(const std::string& ifname,
+                              const std::vector<JointVec<double>>& points, const RunOptions& opt,
+                              std::string* message, CanRunReport* report = nullptr);
 // The same rows from an experiment log (holding, tracking, stopping), noise added as in opt.
 IdentData ident_data_from_log(const Log& log, const robot::Description& desc,
                               const RunOptions& opt);

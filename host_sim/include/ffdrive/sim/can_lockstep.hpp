@@ -1,0 +1,84 @@
+#pragma once
+// The firmware session's lockstep loop over SocketCAN (host only): a tick advances when the
+// drive has answered its SYNC (session.inputs_ready()), so a run over vcan is deterministic
+// and ticks as fast as the two programs allow. docs/hil.md.
+
+#include <cstdint>
+#include <string>
+
+#include "ffdrive/can/protocol.hpp"
+#include "ffdrive/hal/socketcan.hpp"
+#include "ffdrive/sim/can_session.hpp"
+
+namespace ffdrive::sim {
+
+std::uint64_t monotonic_ns();
+// Waits until the port's socket is readable or timeout_ns passed; false on timeout or when the
+// port is closed.
+bool wait_readable(hal::SocketCanPort& port, std::uint64_t timeout_ns);
+
+// Waits for the drive's heartbeat (node 1) so that no SYNC goes out before it listens; other
+// frames go to the session. False after timeout_ns without one.
+template <typename S>
+bool wait_for_drive(hal::SocketCanPort& port, FirmwareSession<S>& session,
+                    std::uint64_t timeout_ns) {
+  const std::uint64_t end = monotonic_ns() + timeout_ns;
+  hal::CanFrame h;
+  while (monotonic_ns() < end) {
+    wait_readable(port, 100'000'000ull);
+    while (port.receive(h) == hal::CanStatus::kOk) {
+      if (h.id == can::heartbeat_id(can::kDriveNode))
+        return true;
+      session.handle(from_hal(h));
+    }
+  }
+  return false;
+}
+
+struct LockstepStats {
+  std::uint64_t ticks = 0;
+  double rtt_mean_us = 0.0, rtt_max_us = 0.0;  // SYNC out to the tick's inputs in
+};
+
+// Runs ticks until session.done(). `on_tick` is called after each one (progress). False, with
+// `error` saying at which tick, when the drive gave no answer for answer_timeout_ns; the run's
+// end (NMT stop) is then sent, so the drive program ends too.
+template <typename S, typename OnTick>
+bool run_lockstep(hal::SocketCanPort& port, FirmwareSession<S>& session,
+                  std::uint64_t answer_timeout_ns, LockstepStats& stats, std::string& error,
+                  OnTick&& on_tick) {
+  LockstepCycles cycles;
+  double rtt_sum_us = 0.0;
+  while (!session.done()) {
+    session.begin_tick();
+    const std::uint64_t sync_ns = monotonic_ns();
+    const std::uint64_t deadline = sync_ns + answer_timeout_ns;
+    session.drain();
+    while (!session.inputs_ready()) {
+      const std::uint64_t t = monotonic_ns();
+      if (t >= deadline) {
+        session.send_stop();
+        error = std::string("lockstep: no ") +
+                (session.feedback_ready() ? "torque actual (0x281)" : "feedback") +
+                " from the drive for " + std::to_string(answer_timeout_ns / 1'000'000'000ull) +
+                " s at tick " + std::to_string(session.tick());
+        return false;
+      }
+      wait_readable(port, deadline - t);
+      session.drain();
+      if (port.status() != hal::CanStatus::kOk)
+        port.service();
+    }
+    const double rtt_us = static_cast<double>(monotonic_ns() - sync_ns) * 1e-3;
+    rtt_sum_us += rtt_us;
+    stats.rtt_max_us = rtt_us > stats.rtt_max_us ? rtt_us : stats.rtt_max_us;
+    ++stats.ticks;
+    stats.rtt_mean_us = rtt_sum_us / static_cast<double>(stats.ticks);
+    cycles.cycles += 1000;
+    session.finish_tick(cycles);
+    on_tick(session);
+  }
+  return true;
+}
+
+}  // namespace ffdrive::sim
