@@ -45,7 +45,7 @@ fw="$HIL_BIN/ffdrive-fw"
 plant="$HIL_BIN/ffdrive-plant"
 cd "$HIL_OUT" || finish 4
 rm -f candump-*.log can.log fw_rows.txt plant_rows.txt log.csv metrics.json fw_report.txt \
-  plant_report.txt client.txt decoded.txt
+  plant_report.txt client.txt decoded.txt data_can.csv
 
 # candump -l writes candump-<date>.log in the working directory (-D: survives a link down).
 candump -D -l "$ifname" >> "$log" 2>&1 &
@@ -86,6 +86,18 @@ case "$HIL_SCENARIO" in
     wait $f; rc=$?
     wait $p; prc=$?
     [ $crc -eq 0 ] || rc=10
+    ;;
+  ident)
+    # The identification data run over the bus (docs/identification.md): ffdrive-ident is the
+    # firmware node (lockstep), ffdrive-plant the drive with its torque-actual TPDO2 mapped.
+    [ -f excitation.csv ] || "$HIL_BIN/ffdrive-ident" excite --out excitation.csv > excite.out 2>&1
+    "$plant" --can "$ifname" --excitation excitation.csv --torque-actual --seed 1 --out . \
+      > plant.out 2> plant.err &
+    p=$!
+    "$HIL_BIN/ffdrive-ident" run --can "$ifname" --excitation excitation.csv --seed 1 --quiet \
+      --out data_can.csv > fw.out 2> fw.err
+    rc=$?
+    wait $p; prc=$?
     ;;
   ifdown)
     # The interface goes down, comes back, is deleted and re-created under a real-time run:

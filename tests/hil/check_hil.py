@@ -10,6 +10,11 @@ client    python3-can talked to the firmware (can_client.py all PASS); the firmw
 ifdown    under a real-time run the interface goes down and up, then is deleted and
           re-created: both programs report it (ENETDOWN, gone), reopen it, the feedback resumes
           and the watchdog has latched (safe).
+ident     the identification data run over vcan (ffdrive-ident run --can, ffdrive-plant
+          --torque-actual): every tick answered with feedback and torque actual (0x281 right
+          after its 0x181, same SYNC), nothing refused; the data equal the in-process run's to
+          the wire's resolution; identified from them, the held-out gate path's torque error
+          meets the issue's bounds, as the in-process data's does.
 realtime  at least 10 s of 1 ms ticks; deadline misses reported (report and status frames);
           out of fault when the longest run without feedback stayed within the watchdog's
           tolerance, otherwise a latched watchdog fault (the safe reaction); torque commands
@@ -58,6 +63,103 @@ def same_bytes(a, b):
     with open(a, "rb") as fa, open(b, "rb") as fb:
         return fa.read() == fb.read()
 
+
+def csv_rows(path):
+    with open(path) as f:
+        head = f.readline().strip().split(",")
+        return head, [[float(x) for x in line.split(",")] for line in f if line.strip()]
+
+
+def run_tool(args, name):
+    p = subprocess.run(args, capture_output=True, text=True)
+    check(name, p.returncode == 0, (p.stdout + p.stderr).strip()[-400:] if p.returncode else "")
+    return p
+
+
+def check_ident():
+    import json
+    import re
+    ident = os.path.join(bindir, "ffdrive-ident")
+    with open(os.path.join(out, "fw.out")) as f:
+        text = f.read()
+    print(text.strip())
+    m = re.search(r"(\d+) ticks, torque actual in (\d+), (\d+) frames refused, (\d+) stale", text)
+    check("data run over vcan completed", m is not None, text[-300:])
+    if m is None:
+        return
+    ticks, torque, refused, stale = (int(x) for x in m.groups())
+    check("every tick had the drive's torque actual", torque == ticks, "%d of %d" % (torque, ticks))
+    check("nothing refused, nothing stale", refused == 0 and stale == 0, (refused, stale))
+    plant = report("plant_report.txt")
+    check("plant answered every SYNC, feedback and torque actual",
+          int(plant["syncs"]) == ticks and int(plant["torque_frames"]) == ticks and
+          int(plant["commands"]) == ticks and plant["held_ticks"] == "0" and
+          plant["rejected"] == "0", {k: plant[k] for k in ("syncs", "torque_frames", "commands")})
+    lines = decode()
+    check("one torque actual per tick in the candump log",
+          count(lines, " drive torque actual ") == ticks, count(lines, " drive torque actual "))
+    check("nothing refused in the log", count(lines, "REFUSED") == 0, count(lines, "REFUSED"))
+    # Each 0x281 follows its SYNC's 0x181 (same sync counter), before the command.
+    last_fb, misordered = None, 0
+    for l in lines:
+        if " drive feedback " in l:
+            last_fb = re.search(r" sync=(\d+)", l).group(1)
+        elif " drive torque actual " in l:
+            if re.search(r" sync=(\d+)", l).group(1) != last_fb:
+                misordered += 1
+            last_fb = None
+    check("torque actual right after the feedback of the same SYNC", misordered == 0, misordered)
+
+    # The same excitation in-process (sim/ident.cpp run_points, same seed and noise).
+    exc = os.path.join(out, "excitation.csv")
+    inproc = os.path.join(out, "data_inproc.csv")
+    run_tool([ident, "run", "--excitation", exc, "--seed", "1", "--quiet", "--out", inproc],
+             "in-process data run")
+    hc, a = csv_rows(os.path.join(out, "data_can.csv"))
+    hi, b = csv_rows(inproc)
+    check("same columns and rows as in-process", hc == hi and len(a) == len(b),
+          "%d vs %d rows" % (len(a), len(b)))
+    if hc != hi or len(a) != len(b):
+        return
+    dq = max(abs(x[c] - y[c]) for x, y in zip(a, b) for c in range(1, 7))
+    worst_rms, worst_max = 0.0, 0.0
+    for c in range(7, 13):
+        peak = max(abs(y[c]) for y in b)
+        d = [x[c] - y[c] for x, y in zip(a, b)]
+        worst_rms = max(worst_rms, (sum(e * e for e in d) / len(d)) ** 0.5 / peak)
+        worst_max = max(worst_max, max(abs(e) for e in d) / peak)
+    print("vcan vs in-process: max |dq| %.3g rad; dtau RMS %.3g, max %.3g of the joint's peak"
+          % (dq, worst_rms, worst_max))
+    check("same time stamps", all(x[0] == y[0] for x, y in zip(a, b)))
+    # The wire carries commands and torques at 1 uN·m; the closed loop spreads that a little.
+    # 0.1 % of peak RMS is 50x below the identification's 5 % bound.
+    check("angles within 1e-5 rad of the in-process run", dq <= 1e-5, dq)
+    check("torques within 0.1 % (RMS) and 1 % (max) of each joint's peak",
+          worst_rms <= 1e-3 and worst_max <= 1e-2, (worst_rms, worst_max))
+
+    results = {}
+    for tag, data in (("can", os.path.join(out, "data_can.csv")), ("inproc", inproc)):
+        d = os.path.join(out, "id_" + tag)
+        run_tool([ident, "identify", "--data", data, "--out", d, "--truth-seed", "1",
+                  "--excitation", exc], "identify from the %s data" % tag)
+        v = os.path.join(out, "val_" + tag)
+        run_tool([ident, "validate", "--params", os.path.join(d, "params.ffp"), "--out", v,
+                  "--seed", "1", "--no-tracking"], "validate the %s identification" % tag)
+        with open(os.path.join(v, "validation.json")) as f:
+            results[tag] = json.load(f)
+    err, lim = results["can"]["rel_rms_error"], results["can"]["rel_rms_limit"]
+    print("held-out gate path, rel. RMS torque error (vcan data): " +
+          " ".join("J%d %.2f %%" % (j + 1, 100 * e) for j, e in enumerate(err)))
+    check("identified over vcan: J1-3 <= 5 %, J4-6 <= 10 % of peak",
+          all(e <= l for e, l in zip(err, lim)) and lim == [0.05] * 3 + [0.1] * 3, err)
+    diff = max(abs(x - y) for x, y in zip(err, results["inproc"]["rel_rms_error"]))
+    check("same result as from the in-process data (within 0.2 points)", diff <= 0.002, diff)
+
+
+if scenario == "ident":
+    check_ident()
+    print("%d failed" % len(failures))
+    sys.exit(1 if failures else 0)
 
 rep = report("fw_report.txt")
 plant = report("plant_report.txt")
