@@ -153,6 +153,8 @@ int main(int argc, char** argv) {
   sim::DriveNodeConfig dc;
   dc.command_timeout_syncs = static_cast<std::uint32_t>(command_timeout);
   dc.send_torque_actual = torque_actual;
+  // Commissioned as the firmware places its gains: at the first point of the run.
+  dc.tuning = sim::commission_drive(desc, q_points.front());
   sim::DriveNode drive(port, *plant, dc);  // sends the boot-up heartbeat
   std::fprintf(stderr, "ffdrive-plant: node 1 on %s, %s plant at the path's first point\n",
                can_if.c_str(), rigid ? "rigid" : "Simbody");
@@ -202,6 +204,10 @@ int main(int argc, char** argv) {
   kv("send_failures", s.send_failures);
   kv("torque_frames", s.torque_frames);
   kv("torque_unencodable", s.torque_unencodable);
+  kv("quick_stops", s.quick_stops);
+  kv("quick_stop_ticks", s.quick_stop_ticks);
+  kv("quick_stop_saturated", s.quick_stop_saturated);
+  kv("slew_limited", s.slew_limited);
   kv("port_buffer_full", port.stats().buffer_full);
   kv("port_error_frames", port.stats().error_frames);
   kv("port_network_down", port.stats().network_down);

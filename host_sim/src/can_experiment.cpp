@@ -32,7 +32,10 @@ void run(const std::vector<JointVec<double>>& q_points, const BusRunConfig& cfg,
     simbody->reset(q_points.front());
     drive_plant = std::make_unique<SimbodyDrivePlant>(*simbody);
   }
-  DriveNode drive(*drive_port, *drive_plant, cfg.drive);
+  DriveNodeConfig dc = cfg.drive;
+  if (!dc.tuning.commissioned())
+    dc.tuning = commission_drive(desc, q_points.front());  // as the firmware places its gains
+  DriveNode drive(*drive_port, *drive_plant, dc);
   SessionConfig sc = cfg.session;
   if (!cfg.rigid_plant)
     sc.encoder_zero_counts = pc.encoder_zero_counts;

@@ -1,6 +1,7 @@
 // The six-axis drive device on CAN (plant side) and the exact row files (host only).
 #include "ffdrive/sim/can_nodes.hpp"
 
+#include <algorithm>
 #include <cinttypes>
 #include <cmath>
 #include <cstdio>
@@ -8,6 +9,7 @@
 #include <cstring>
 #include <memory>
 
+#include "ffdrive/control/setup.hpp"
 #include "ffdrive/sim/plant.hpp"
 #include "ffdrive/sim/rigid_plant.hpp"
 
@@ -68,8 +70,30 @@ void RigidDrivePlant::record(LogRow& row) const {
 
 // ---- Drive node ----
 
+DriveTuning commission_drive(const robot::Description& desc, const JointVec<double>& pose) {
+  const control::Gains<double> g = control::place_gains<double>(desc, pose);
+  const control::ControllerConfig<double> c =
+      control::make_config<double>(desc, g, control::Method::kGravity);
+  DriveTuning t;
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    const auto i = static_cast<Eigen::Index>(j);
+    const double n = desc.drives[j].gear_ratio;
+    t.kp_Nm_per_rad[j] = g.kp_Nm_per_rad(i) / (n * n);
+    t.kd_Nms_per_rad[j] = g.kd_Nms_per_rad(i) / (n * n);
+    t.rad_per_count[j] =
+        2.0 * 3.14159265358979323846 / static_cast<double>(desc.drives[j].encoder_counts_per_rev);
+    t.peak_Nm[j] = c.torque_limit_Nm(i) / n;
+    t.rate_Nm_per_ms[j] = c.torque_rate_limit_Nm_per_tick(i) / n;
+  }
+  return t;
+}
+
 DriveNode::DriveNode(hal::CanPort& port, DrivePlant& plant, const DriveNodeConfig& config)
     : port_(port), plant_(plant), config_(config) {
+  if (!config_.tuning.commissioned()) {
+    const robot::Description& d = robot::nominal();
+    config_.tuning = commission_drive(d, (d.q_min_rad + d.q_max_rad) * 0.5);
+  }
   can::Frame f;
   if (can::encode(can::kDriveNode, can::Heartbeat{can::kHbBootUp}, f) == can::Reject::kNone &&
       port_.send(to_hal(f)) != hal::CanStatus::kOk) {
@@ -162,7 +186,8 @@ void DriveNode::on_command(const can::DriveCommand& c) {
 }
 
 void DriveNode::step_plant() {
-  if (!fault_ && have_command_ && last_command_.controlword == can::kCwEnableOperation) {
+  const std::uint16_t cw = have_command_ ? last_command_.controlword : can::kCwShutdown;
+  if (!fault_ && cw == can::kCwEnableOperation) {
     JointVec<double> motor;
     for (std::size_t j = 0; j < kNumJoints; ++j) {
       // Cyclic synchronous torque: target + offset, both µN·m (exact integer sum).
@@ -170,20 +195,95 @@ void DriveNode::step_plant() {
                                last_command_.torque_offset_uNm[j];
       motor(static_cast<Eigen::Index>(j)) = static_cast<double>(sum) * 1e-6;
     }
-    plant_.set_motor_torque(motor);
+    quick_stop_active_ = false;
+    applied_Nm_ = slew(motor);
+    plant_.set_motor_torque(applied_Nm_);
     powered_ = true;
+  } else if (!fault_ && cw == can::kCwQuickStop && powered_) {
+    applied_Nm_ = quick_stop_torque();
+    plant_.set_motor_torque(applied_Nm_);
   } else if (powered_) {
-    plant_.set_motor_torque(JointVec<double>::Zero());
+    // Shutdown (the firmware has ramped its command to zero first) or the drive's own fault.
+    quick_stop_active_ = false;
+    applied_Nm_.setZero();
+    plant_.set_motor_torque(applied_Nm_);
   }
   // Never enabled yet: the holding brakes hold the arm (the plant keeps its reset holding
   // torque), as in sim/experiment.cpp.
   plant_.advance_1ms();
 }
 
+// Quick stop (CiA 402 quick-stop option "slow down and stay in quick stop active"): the drive
+// brakes and holds each axis where the quick stop began, on its own motor encoder, with the
+// firmware's last torque offset (its gravity estimate) as the hold torque. Entered from
+// operation enabled only (before the first enable the brakes hold the arm); left by "enable
+// operation" (the firmware's command is applied again) or by shutdown (torque off).
+JointVec<double> DriveNode::quick_stop_torque() {
+  const std::array<std::uint32_t, kNumJoints> counts = plant_.encoders();
+  if (!quick_stop_active_) {
+    quick_stop_active_ = true;
+    qs_hold_counts_ = counts;
+    qs_prev_counts_ = counts;
+    ++stats_.quick_stops;
+  }
+  const DriveTuning& t = config_.tuning;
+  JointVec<double> motor;
+  bool saturated = false;
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    const auto i = static_cast<Eigen::Index>(j);
+    // Modular differences: the counters wrap, the hold does not care.
+    const auto error_counts = static_cast<std::int32_t>(qs_hold_counts_[j] - counts[j]);
+    const auto step_counts = static_cast<std::int32_t>(counts[j] - qs_prev_counts_[j]);
+    const double speed_rad_s = step_counts * t.rad_per_count[j] / kTick_s;
+    double tau = static_cast<double>(last_command_.torque_offset_uNm[j]) * 1e-6 +
+                 t.kp_Nm_per_rad[j] * error_counts * t.rad_per_count[j] -
+                 t.kd_Nms_per_rad[j] * speed_rad_s;
+    // The same rate and peak limits as the firmware's commands: no step when the drive takes
+    // over from the last command.
+    if (tau > t.peak_Nm[j] || tau < -t.peak_Nm[j]) {
+      tau = tau > 0.0 ? t.peak_Nm[j] : -t.peak_Nm[j];
+      saturated = true;
+    }
+    motor(i) = tau;
+  }
+  qs_prev_counts_ = counts;
+  ++stats_.quick_stop_ticks;
+  if (saturated)
+    ++stats_.quick_stop_saturated;
+  return slew(motor);
+}
+
+// The drive's torque slew limit (DriveTuning). The firmware's commands move by at most its rate
+// plus the wire's rounding (1 µN·m per field): that margin lets them through untouched.
+JointVec<double> DriveNode::slew(const JointVec<double>& motor_Nm) {
+  constexpr double kWireRounding_Nm = 2e-6;
+  JointVec<double> out = motor_Nm;
+  bool cut = false;
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    const auto i = static_cast<Eigen::Index>(j);
+    const double rate = config_.tuning.rate_Nm_per_ms[j] + kWireRounding_Nm;
+    const double prev = applied_Nm_(i);
+    if (out(i) > prev + rate) {
+      out(i) = prev + rate;
+      cut = true;
+    } else if (out(i) < prev - rate) {
+      out(i) = prev - rate;
+      cut = true;
+    }
+  }
+  if (cut)
+    ++stats_.slew_limited;
+  return out;
+}
+
 std::uint16_t DriveNode::statusword() const {
   std::uint16_t w = can::sw::kRemote;
   if (fault_) {
     w |= can::sw::kFault | can::sw::kCommandTimeout;
+  } else if (quick_stop_active_) {
+    // CiA 402 "quick stop active": operation enabled with the quick-stop bit (5) at 0.
+    w |= can::sw::kReadyToSwitchOn | can::sw::kSwitchedOn | can::sw::kOperationEnabled |
+         can::sw::kVoltageEnabled;
   } else if (have_command_ && last_command_.controlword == can::kCwEnableOperation) {
     w |= can::sw::kReadyToSwitchOn | can::sw::kSwitchedOn | can::sw::kOperationEnabled |
          can::sw::kVoltageEnabled | can::sw::kQuickStopOff;

@@ -101,6 +101,8 @@ struct Outcome {
   double max_torque_ratio = 0.0;  // |τ| / limit over all ticks, joints (controller)
   double max_rate_ratio = 0.0;    // |Δτ| / rate limit (controller)
   double max_wire_torque_ratio = 0.0, max_wire_rate_ratio = 0.0;  // RPDO target + offset
+  // What the drive applied (the command, or its own quick-stop hold), motor side.
+  double max_drive_torque_ratio = 0.0, max_drive_rate_ratio = 0.0;
   std::uint32_t non_finite = 0;
   std::uint32_t rpdo_per_tick_errors = 0;
   bool completed = false;
@@ -182,6 +184,7 @@ Outcome run(const Scenario& sc) {
   };
   sim::DriveNodeConfig dc;
   dc.record_rows = false;
+  dc.tuning = sim::commission_drive(desc, start_pose());  // as the firmware's gains
   sim::FaultyDrivePlant plant(*inner, dc.command_timeout_syncs);
   if (sc.stuck_joint < kNumJoints)
     plant.stick_encoder(sc.stuck_joint, sc.stuck_tick);
@@ -207,6 +210,7 @@ Outcome run(const Scenario& sc) {
   }
   JointVec<float> prev_cmd = JointVec<float>::Zero();
   std::array<std::int64_t, kNumJoints> prev_wire{};
+  JointVec<double> prev_applied = JointVec<double>::Zero();
   std::uint32_t faults_prev = 0;
   bool holding_fault = false;
   JointVec<double> q_latch = JointVec<double>::Zero();
@@ -290,6 +294,23 @@ Outcome run(const Scenario& sc) {
     } else {
       ++o.rpdo_per_tick_errors;
     }
+    {
+      const JointVec<double>& applied = drive.applied_motor_torque_Nm();
+      // The drive's own command timeout removes torque at once (its category 0): the one
+      // step the rate limit does not cover.
+      const bool drive_torque_off = drive.fault() && applied.isZero(0.0);
+      for (Eigen::Index j = 0; j < 6 && !drive_torque_off; ++j) {
+        const double gear = static_cast<double>(ccfg.gear_ratio(j));
+        const double lim = static_cast<double>(ccfg.torque_limit_Nm(j)) / gear;
+        const double rate = static_cast<double>(ccfg.torque_rate_limit_Nm_per_tick(j)) / gear;
+        // One µN·m of rounding per field on the wire, as above.
+        o.max_drive_torque_ratio =
+            std::max(o.max_drive_torque_ratio, (std::fabs(applied(j)) - 2e-6) / lim);
+        o.max_drive_rate_ratio = std::max(o.max_drive_rate_ratio,
+                                          (std::fabs(applied(j) - prev_applied(j)) - 4e-6) / rate);
+      }
+      prev_applied = applied;
+    }
     const std::uint32_t newly = st.faults & ~faults_prev;
     if (faults_prev == 0u && newly != 0u && o.controlword_at_first_fault == 0xFFFF)
       o.controlword_at_first_fault = dcmd.controlword;
@@ -337,14 +358,15 @@ Outcome run(const Scenario& sc) {
   std::printf(
       "[fault] %-30s faults 0x%03x state %-8s done %d | wd after last frame %s | hold drift "
       "%.2e rad (settled %.2e, speed at latch %.2f rad/s) | max |tau|/lim %.3f |dtau|/rate %.3f "
-      "(wire %.3f %.3f) | track err %.2e rad | "
+      "(wire %.3f %.3f, drive %.3f %.3f, quick stops %u) | track err %.2e rad | "
       "lost %u/%u delayed %u dup %u reord %u | fb late %u stale %u seq lost %u dup %u old %u | "
       "drive held %u stale %u timeouts %u | first latch tick %d\n",
       sc.name.c_str(), o.fault_history, control::to_string(o.final_state), o.completed ? 1 : 0,
       o.watchdog_after_last_fresh == kNever ? "-"
                                             : std::to_string(o.watchdog_after_last_fresh).c_str(),
       o.max_hold_drift_rad, o.max_settled_drift_rad, o.speed_at_latch_rad_s, o.max_torque_ratio,
-      o.max_rate_ratio, o.max_wire_torque_ratio, o.max_wire_rate_ratio, o.max_tracking_error_rad,
+      o.max_rate_ratio, o.max_wire_torque_ratio, o.max_wire_rate_ratio, o.max_drive_torque_ratio,
+      o.max_drive_rate_ratio, o.drive.quick_stops, o.max_tracking_error_rad,
       o.drive_faults.lost + o.fw_faults.lost, o.drive_faults.frames + o.fw_faults.frames,
       o.drive_faults.delayed + o.fw_faults.delayed,
       o.drive_faults.duplicated + o.fw_faults.duplicated,
@@ -362,6 +384,9 @@ void expect_safe(const Outcome& o) {
   EXPECT_LE(o.max_rate_ratio, 1.0 + 1e-5);
   EXPECT_LE(o.max_wire_torque_ratio, 1.0 + 1e-6);
   EXPECT_LE(o.max_wire_rate_ratio, 1.0 + 1e-5);
+  EXPECT_LE(o.max_drive_torque_ratio, 1.0 + 1e-6);
+  EXPECT_LE(o.max_drive_rate_ratio, 1.0 + 1e-5);
+  EXPECT_EQ(o.drive.quick_stop_saturated, 0u);
   EXPECT_EQ(o.rpdo_per_tick_errors, 0u) << "one valid RPDO per tick";
   if (o.speed_at_latch_rad_s <= 0.05) {
     EXPECT_LE(o.max_hold_drift_rad, kMaxHoldDrift_rad) << "holding still when the fault came";
@@ -374,25 +399,24 @@ void expect_safe(const Outcome& o) {
 }
 
 // Feedback lost while the arm moves and not back within the hold: the firmware cannot brake an
-// arm it cannot see (an open-loop damping estimate was tried and drifted further, 0.87 rad).
-// Its estimate stops at the latch, so the hold does not drive the arm (it once ran 3.1 rad
-// away); the arm coasts to rest under G compensation and friction. Stopping it is the drive's
-// job on its own motor encoder (a quick stop on lost commands) — not modelled by the plant.
-constexpr double kMaxBlindCoast_rad = 0.3;
-
+// arm it cannot see (its estimate stops at the latch; an open-loop damping estimate once drifted
+// 0.87 rad, coasting alone 0.21 rad). It asks the drive for a quick stop (controlword 0x0002):
+// the drive brakes and holds on its own motor encoders, so the blind hold meets the same bounds
+// as a seeing one, and the drive's own torque the same limits.
 void expect_safe_blind(const Outcome& o) {
-  EXPECT_EQ(o.non_finite, 0u);
-  EXPECT_LE(o.max_torque_ratio, 1.0 + 1e-6);
-  EXPECT_LE(o.max_rate_ratio, 1.0 + 1e-5);
-  EXPECT_LE(o.max_wire_torque_ratio, 1.0 + 1e-6);
-  EXPECT_LE(o.max_wire_rate_ratio, 1.0 + 1e-5);
-  EXPECT_EQ(o.rpdo_per_tick_errors, 0u) << "one valid RPDO per tick";
-  EXPECT_LE(o.max_hold_drift_rad, kMaxBlindCoast_rad) << "no runaway";
-  std::printf("[fault] blind hold of a moving arm: drift %.3f rad\n", o.max_hold_drift_rad);
+  expect_safe(o);
+  EXPECT_GE(o.drive.quick_stops, 1u) << "the firmware handed the hold to the drive";
+  EXPECT_GT(o.drive.quick_stop_ticks, 0u);
+  std::printf(
+      "[fault] blind hold of a moving arm (drive quick stop): drift %.3f rad, settled "
+      "%.2e rad\n",
+      o.max_hold_drift_rad, o.max_settled_drift_rad);
 }
 
 void expect_no_fault(const Outcome& o) {
   EXPECT_EQ(o.fault_history, 0u);
+  EXPECT_EQ(o.drive.quick_stops, 0u);
+  EXPECT_EQ(o.drive.slew_limited, 0u) << "the firmware's commands never need the drive's limit";
   EXPECT_TRUE(o.completed);
   EXPECT_LE(o.session.max_late_run, 20u);
 }

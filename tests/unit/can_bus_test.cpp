@@ -50,6 +50,7 @@ class StillPlant final : public sim::DrivePlant {
   void set_motor_torque(const JointVec<double>& t) override { last_torque = t; }
   void advance_1ms() override { ++steps; }
   std::array<std::uint32_t, kNumJoints> encoders() const override { return raw_; }
+  void set_encoders(const std::array<std::uint32_t, kNumJoints>& raw) { raw_ = raw; }
   std::uint8_t saturated_mask() const override { return 0; }
   JointVec<double> motor_torque_actual_Nm() const override { return last_torque; }
   void record(sim::LogRow& row) const override { row.time_s = static_cast<double>(steps) * 1e-3; }
@@ -148,6 +149,8 @@ TEST(CanSession, ScriptedRunOverTheMemoryBus) {
   EXPECT_EQ(a.session.feedback_late, 0u);
   EXPECT_EQ(a.drive.commands, a.drive.syncs);
   EXPECT_EQ(a.drive.held_ticks, 0u);
+  EXPECT_EQ(a.drive.slew_limited, 0u);  // the firmware's commands respect the rate already
+  EXPECT_EQ(a.drive.quick_stops, 0u);
   EXPECT_EQ(a.log.size(), a.session.ticks);
   // 1 + settle (50) + path (400 + the 2-tick lookahead) + after (100).
   EXPECT_NEAR(static_cast<double>(a.log.size()), 1 + 50 + 402 + 100, 2.0);
@@ -465,6 +468,82 @@ TEST(CanDrive, CommandTimeoutRemovesTorqueUntilReset) {
   EXPECT_EQ(drive.stats().stale_commands, 1u);
   EXPECT_EQ(drive.stats().rejects.total, 1u);
   EXPECT_DOUBLE_EQ(plant.last_torque(0), 0.1);
+}
+
+// Quick stop (controlword 0x0002): the drive holds on its own motor encoder with the offset as
+// hold torque, τ = offset + kp·(θ₀ − θ) − kd·ω, slew-limited; "enable operation" hands back.
+TEST(CanDrive, QuickStopHoldsOnTheDrivesOwnEncoder) {
+  hal::MemoryBus bus;
+  auto* master = bus.open();
+  auto* drive_port = bus.open();
+  std::array<std::uint32_t, kNumJoints> raw{};
+  raw.fill(0xFFFFFFF0u);  // near the counter wrap: the hold's differences are modular
+  StillPlant plant(raw);
+  sim::DriveNodeConfig dc;
+  const robot::Description& d = robot::nominal();
+  dc.tuning = sim::commission_drive(d, (d.q_min_rad + d.q_max_rad) * 0.5);
+  sim::DriveNode drive(*drive_port, plant, dc);
+  std::uint8_t counter = 0;
+  std::uint16_t statusword = 0;
+  auto sync = [&]() {
+    counter = can::next_sync_counter(counter);
+    can::Frame f;
+    ASSERT_EQ(can::encode(can::Sync{counter}, f), can::Reject::kNone);
+    master->send(frame(f));
+    drive.service();
+    hal::CanFrame h;
+    while (master->receive(h) == hal::CanStatus::kOk) {
+      can::DriveFeedback fb;
+      if (h.id == can::kDriveFeedbackId && can::decode(sim::from_hal(h), fb) == can::Reject::kNone)
+        statusword = fb.statusword;
+    }
+  };
+  auto command = [&](std::int32_t target_uNm, std::int32_t offset_uNm, std::uint16_t cw) {
+    can::DriveCommand c;
+    c.sync_counter = counter;
+    c.controlword = cw;
+    c.target_torque_uNm.fill(target_uNm);
+    c.torque_offset_uNm.fill(offset_uNm);
+    can::Frame f;
+    ASSERT_EQ(can::encode(c, f), can::Reject::kNone);
+    master->send(frame(f));
+    drive.service();
+  };
+  const double offset_Nm = 0.02;
+  sync();
+  command(10000, 20000, can::kCwEnableOperation);
+  EXPECT_NEAR(plant.last_torque(0), 0.03, 1e-12);
+  sync();
+  command(500000, 20000, can::kCwQuickStop);  // the target is not applied in a quick stop
+  EXPECT_TRUE(drive.quick_stop_active());
+  EXPECT_EQ(drive.stats().quick_stops, 1u);
+  for (Eigen::Index j = 0; j < 6; ++j)
+    EXPECT_NEAR(plant.last_torque(j), offset_Nm, 1e-12) << j;  // θ = θ₀, ω = 0
+  sync();
+  using namespace can::sw;
+  EXPECT_EQ(statusword & (kOperationEnabled | kQuickStopOff | kFault),
+            kOperationEnabled);  // CiA 402 "quick stop active"
+  // The arm moves 3 counts on every axis within the next millisecond (across the wrap).
+  for (auto& r : raw)
+    r += 3u;
+  plant.set_encoders(raw);
+  sync();  // no command for the last SYNC: the quick stop goes on (held)
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    const auto i = static_cast<Eigen::Index>(j);
+    const double dtheta = 3.0 * dc.tuning.rad_per_count[j];
+    double expect = offset_Nm - dc.tuning.kp_Nm_per_rad[j] * dtheta -
+                    dc.tuning.kd_Nms_per_rad[j] * dtheta / 1e-3;
+    expect = std::max(expect, offset_Nm - dc.tuning.rate_Nm_per_ms[j] - 2e-6);
+    EXPECT_NEAR(plant.last_torque(i), expect, 1e-9) << j;
+    EXPECT_LT(plant.last_torque(i), offset_Nm) << "braking against the motion";
+  }
+  EXPECT_EQ(drive.stats().quick_stop_ticks, 2u);  // the commanded millisecond and the held one
+  EXPECT_EQ(drive.stats().quick_stop_saturated, 0u);
+  // Enable operation hands the axis back to the firmware's command.
+  command(0, 20000, can::kCwEnableOperation);
+  EXPECT_FALSE(drive.quick_stop_active());
+  sync();
+  EXPECT_EQ(statusword & (kOperationEnabled | kQuickStopOff), kOperationEnabled | kQuickStopOff);
 }
 
 TEST(CanRows, ExactFilesRoundTripAndMerge) {

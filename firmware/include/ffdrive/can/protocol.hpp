@@ -156,14 +156,17 @@ struct RejectCounters {
 
 // ---- CiA 402 controlword (drive RPDO) ----
 
-inline constexpr std::uint16_t kCwDisableVoltage = 0x0000;   // power stage off
+inline constexpr std::uint16_t kCwDisableVoltage = 0x0000;  // power stage off
+// Quick stop: the drive brakes and holds each axis on its own motor encoder (the firmware sends
+// it while it is blind: feedback lost with the watchdog latched), the torque offset as hold.
+inline constexpr std::uint16_t kCwQuickStop = 0x0002;
 inline constexpr std::uint16_t kCwShutdown = 0x0006;         // ready, power stage off
 inline constexpr std::uint16_t kCwSwitchOn = 0x0007;         // switched on, no torque yet
 inline constexpr std::uint16_t kCwEnableOperation = 0x000F;  // torque applied
 inline constexpr std::uint16_t kCwFaultReset = 0x0080;       // clears the drive's latched fault
 
 constexpr bool controlword_defined(std::uint16_t cw) {
-  return cw == kCwDisableVoltage || cw == kCwShutdown || cw == kCwSwitchOn ||
+  return cw == kCwDisableVoltage || cw == kCwQuickStop || cw == kCwShutdown || cw == kCwSwitchOn ||
          cw == kCwEnableOperation || cw == kCwFaultReset;
 }
 

@@ -88,23 +88,50 @@ class RigidDrivePlant final : public DrivePlant {
   double time_s_ = 0.0;
 };
 
+// The drive's commissioning, per axis on the motor side:
+//  - its own hold for a quick stop (controlword 0x0002): τ_m = offset + kp·(θ₀ − θ) − kd·ω on
+//    its motor encoder, θ₀ where the quick stop began, peak-limited (saturation counted);
+//  - its torque slew limit, the firmware's rate limit: every torque the drive applies moves by
+//    at most that per millisecond (the firmware's commands already do, to the wire's rounding),
+//    so taking over for a quick stop, handing back, or restoring torque after a fault reset
+//    ramps instead of stepping. Only its own command-timeout removal is a step (category 0).
+struct DriveTuning {
+  std::array<double, kNumJoints> kp_Nm_per_rad{};   // motor side: joint Kp / N²
+  std::array<double, kNumJoints> kd_Nms_per_rad{};  // motor side: joint Kd / N²
+  std::array<double, kNumJoints> rad_per_count{};   // motor encoder: 2π / counts per revolution
+  std::array<double, kNumJoints> peak_Nm{};         // motor side
+  std::array<double, kNumJoints> rate_Nm_per_ms{};  // motor side
+  bool commissioned() const { return rad_per_count[0] > 0.0; }
+};
+// The firmware's gains placed at `pose` (control::place_gains) and its torque and rate limits,
+// carried to the motor side: the drive holds as the firmware would, but on the encoder it sees.
+DriveTuning commission_drive(const robot::Description& desc, const JointVec<double>& pose);
+
 struct DriveNodeConfig {
   // SYNCs without a valid command before the drive removes torque (cat. 0 on the drive side).
   std::uint32_t command_timeout_syncs = 10;
   bool record_rows = true;  // keep the plant's half of each tick's log row
   // Map the torque-actual TPDO2 (0x281): sent right after each feedback (identification).
   bool send_torque_actual = false;
+  // Not commissioned: the DriveNode commissions it from robot::nominal() at the centre of
+  // Table 1 (commission_drive).
+  DriveTuning tuning;
 };
 
 struct DriveNodeStats {
   std::uint32_t syncs = 0;
-  std::uint32_t sync_gaps = 0;           // SYNC counter jumped (SYNCs lost on the way)
-  std::uint32_t commands = 0;            // valid commands taken
-  std::uint32_t stale_commands = 0;      // valid, but for an older SYNC (late)
-  std::uint32_t held_ticks = 0;          // ticks advanced with the previous command (none came)
-  std::uint32_t timeouts = 0;            // command timeouts (torque removed)
-  std::uint32_t ignored = 0;             // protocol frames addressed to other nodes
-  std::uint32_t send_failures = 0;       // feedback or EMCY not accepted by the port
+  std::uint32_t sync_gaps = 0;             // SYNC counter jumped (SYNCs lost on the way)
+  std::uint32_t commands = 0;              // valid commands taken
+  std::uint32_t stale_commands = 0;        // valid, but for an older SYNC (late)
+  std::uint32_t held_ticks = 0;            // ticks advanced with the previous command (none came)
+  std::uint32_t timeouts = 0;              // command timeouts (torque removed)
+  std::uint32_t ignored = 0;               // protocol frames addressed to other nodes
+  std::uint32_t send_failures = 0;         // feedback or EMCY not accepted by the port
+  std::uint32_t quick_stops = 0;           // quick stops entered (controlword 0x0002)
+  std::uint32_t quick_stop_ticks = 0;      // milliseconds run on the drive's own hold
+  std::uint32_t quick_stop_saturated = 0;  // of those, ticks with an axis at its peak torque
+  std::uint32_t slew_limited =
+      0;  // ticks the drive's slew limit cut a step (counted, never silent)
   std::uint32_t torque_frames = 0;       // torque-actual TPDO2 frames sent
   std::uint32_t torque_unencodable = 0;  // a measured torque outside the field: frame not sent
   can::RejectCounters rejects;           // refused frames by reason
@@ -122,6 +149,9 @@ class DriveNode {
 
   bool stop_requested() const { return stop_requested_; }  // NMT stop received
   bool fault() const { return fault_; }
+  bool quick_stop_active() const { return quick_stop_active_; }
+  // The motor torque the drive set for the last millisecond (command or its own hold).
+  const JointVec<double>& applied_motor_torque_Nm() const { return applied_Nm_; }
   const DriveNodeStats& stats() const { return stats_; }
   const Log& rows() const { return rows_; }
 
@@ -129,6 +159,8 @@ class DriveNode {
   void on_sync(const can::Sync& s);
   void on_command(const can::DriveCommand& c);
   void step_plant();
+  JointVec<double> quick_stop_torque();
+  JointVec<double> slew(const JointVec<double>& motor_Nm);
   void send_torque_actual(std::uint8_t sync_counter);
   void reject(const can::Frame& f, can::Reject r);
   std::uint16_t statusword() const;
@@ -151,6 +183,9 @@ class DriveNode {
   bool emcy_sent_this_sync_ = false;
   std::uint16_t tx_seq_ = 0;
   std::uint16_t torque_seq_ = 0;
+  bool quick_stop_active_ = false;
+  std::array<std::uint32_t, kNumJoints> qs_hold_counts_{}, qs_prev_counts_{};
+  JointVec<double> applied_Nm_ = JointVec<double>::Zero();
 };
 
 // ---- Exact per-tick row files: every double as a C99 hex float, so a file read back gives

@@ -253,6 +253,7 @@ class FirmwareSession {
   control::Controller<S>& controller() { return ctrl_; }
   const control::Controller<S>& controller() const { return ctrl_; }
   std::uint16_t statusword() const { return make_statusword(); }
+  bool quick_stop_requested() const { return quick_stop_; }
 
  private:
   static control::ControllerConfig<S> make_controller_config(const robot::Description& desc,
@@ -323,7 +324,17 @@ class FirmwareSession {
     can::DriveCommand c;
     c.seq = tx_seq_++;
     c.sync_counter = sync_counter_;
-    c.controlword = out.power_stage_on ? can::kCwEnableOperation : can::kCwShutdown;
+    // Blind (feedback lost, watchdog latched) during the category-1 hold: the firmware cannot
+    // brake an arm it cannot see, the drive can — quick stop on its own encoders, with the
+    // hold's feedforward (gravity) as its torque offset. Kept until the fault is cleared or
+    // the hold ends in torque off (then the firmware's ramp to zero applies again).
+    const bool fault_hold = st.state == control::State::kFault && !st.fault_torque_off;
+    if (!fault_hold)
+      quick_stop_ = false;
+    else if (!have_feedback_ && (st.faults & control::bits(control::Fault::kWatchdog)) != 0u)
+      quick_stop_ = true;
+    c.controlword = out.power_stage_on ? (quick_stop_ ? can::kCwQuickStop : can::kCwEnableOperation)
+                                       : can::kCwShutdown;
     if (out.power_stage_on && have_feedback_ && (feedback_.statusword & can::sw::kFault) != 0u) {
       c.controlword = can::kCwFaultReset;  // CiA 402 fault reset; enable follows next tick
     }
@@ -574,6 +585,7 @@ class FirmwareSession {
   can::DriveFeedback feedback_;
   bool have_torque_ = false;
   can::DriveTorque torque_;
+  bool quick_stop_ = false;  // the drive is asked to hold on its own (blind fault hold)
   std::array<std::uint32_t, kNumJoints> last_raw_{};
   std::uint32_t late_run_ = 0;
   bool emcy_this_tick_ = false;
