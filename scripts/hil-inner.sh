@@ -48,7 +48,8 @@ rm -f candump-*.log can.log fw_rows.txt plant_rows.txt log.csv metrics.json fw_r
   plant_report.txt client.txt decoded.txt data_can.csv
 
 # candump -l writes candump-<date>.log in the working directory (-D: survives a link down).
-candump -D -l "$ifname" >> "$log" 2>&1 &
+# -r: a large socket buffer, so a long lockstep run at full speed loses nothing in the capture.
+candump -D -r 8388608 -l "$ifname" >> "$log" 2>&1 &
 dump=$!
 sleep 0.2
 
