@@ -37,6 +37,7 @@ struct Rig {
   std::uint32_t tick = 0;
   JointVec<double> last_cmd = JointVec<double>::Zero();
   double max_rate_excess = 0.0;  // > 0: a command stepped more than its rate limit
+  bool power_on = false;          // the last tick's TickOutput::power_stage_on
 
   // zero_j1: the J1 counter value at joint angle 0 (the others read 0 there).
   explicit Rig(Method m = Method::kComplete, std::int64_t zero_j1 = 0)
@@ -73,6 +74,7 @@ struct Rig {
         tau(i) = t;
     }
     last_cmd = ctrl.status().torque.command;
+    power_on = out.power_stage_on;
     if (advance)
       plant.advance(tau);
     return ctrl.status();
@@ -152,12 +154,48 @@ TEST(Safety, WatchdogHoldsTheArmThenRemovesTorqueIfTheCausePersists) {
   EXPECT_EQ(r.ctrl.clear_fault(), Refusal::kCauseActive) << "feedback still missing";
   for (int i = 0; i < 10; ++i)
     r.step(stale);
-  EXPECT_FALSE(r.hal.power_stage_on);
+  EXPECT_FALSE(r.power_on);
   r.plant.reset(q_before);
   r.step();  // feedback is back
   EXPECT_EQ(r.ctrl.state(), State::kFault) << "latched until an explicit clear";
   EXPECT_EQ(r.ctrl.clear_fault(), Refusal::kNone);
   EXPECT_EQ(r.ctrl.state(), State::kDisabled);
+  EXPECT_LE(r.max_rate_excess, 1e-9);
+}
+
+// The hold ends in torque off only if the cause persists: for the watchdog, feedback missing
+// for longer than its tolerance again — not a single late frame when the hold runs out (the
+// hil real-time run once dropped the arm that way). Holding goes on, checked every tick.
+TEST(Safety, HoldEndsInTorqueOffOnlyWhileFeedbackIsMissingBeyondItsTolerance) {
+  Rig r(Method::kComplete);
+  r.enable_and_settle();
+  control::TickInput stale;
+  stale.feedback_fresh = false;
+  for (std::uint32_t i = 0; i <= r.cfg.watchdog_ticks; ++i)
+    r.step(stale);
+  ASSERT_TRUE(r.has(Fault::kWatchdog));
+  const JointVec<double> q_latch = r.plant.q();
+  // Feedback back but lossy: every 4th frame late, through and well past the hold's end.
+  double drift = 0.0;
+  for (std::uint32_t k = 0; k < r.cfg.fault_hold_ticks + 300; ++k) {
+    if (k % 4 == 3)
+      r.step(stale);
+    else
+      r.step();
+    ASSERT_FALSE(r.ctrl.status().fault_torque_off) << "tick " << k;
+    drift = std::max(drift, (r.plant.q() - q_latch).cwiseAbs().maxCoeff());
+  }
+  EXPECT_EQ(r.ctrl.state(), State::kFault) << "latched until an explicit clear";
+  EXPECT_TRUE(r.power_on);
+  EXPECT_LE(drift, 0.01);
+  // Feedback gone again for good (the loop's last tick was already a late one): torque off once
+  // it is missing beyond the tolerance.
+  std::uint32_t ticks = 1;
+  while (!r.ctrl.status().fault_torque_off && ticks < 1000) {
+    r.step(stale);
+    ++ticks;
+  }
+  EXPECT_EQ(ticks, r.cfg.watchdog_ticks + 1);
   EXPECT_LE(r.max_rate_excess, 1e-9);
 }
 

@@ -251,6 +251,16 @@ class Controller {
     return c;
   }
 
+  // The causes that end a category-1 hold in torque off: as active_causes(), but the feedback
+  // watchdog only while the feedback has again been missing for longer than its tolerance —
+  // one late frame on the tick the hold runs out must not drop the arm.
+  std::uint32_t persisting_causes() const {
+    std::uint32_t c = active_causes() & ~bits(Fault::kWatchdog);
+    if (status_.stale_ticks > config_.watchdog_ticks)
+      c |= bits(Fault::kWatchdog);
+    return c;
+  }
+
   // Torque is being produced by the fault reaction (category 1 hold) this tick.
   bool fault_holding() const { return status_.state == State::kFault && !status_.fault_torque_off; }
 
@@ -558,11 +568,12 @@ class Controller {
   void write_output() {
     auto& tq = status_.torque;
     status_.saturated_mask = 0;
-    // The category-1 hold runs its time, then removes the torque if the cause persists.
+    // The category-1 hold runs its time, then removes the torque if the cause persists (and
+    // goes on holding, checking every tick, while it does not).
     if (fault_holding()) {
       if (status_.fault_hold_left > 0u) {
         --status_.fault_hold_left;
-      } else if (active_causes() != 0u) {
+      } else if (persisting_causes() != 0u) {
         status_.fault_torque_off = true;
       }
     }
