@@ -122,6 +122,7 @@ bool SocketCanPort::open() {
   fd_ = fd;
   ifindex_ = ops_.if_index(ifname_.data());
   status_ = CanStatus::kOk;
+  bus_state_ = CanBusState::kErrorActive;  // a new binding has seen no error yet (not counted)
   return true;
 }
 
@@ -260,10 +261,7 @@ CanStatus SocketCanPort::receive(CanFrame& frame) {
     return CanStatus::kError;
   }
   if ((in.can_id & CAN_ERR_FLAG) != 0u) {
-    ++stats_.error_frames;
-    last_error_class_ = in.can_id & CAN_ERR_MASK;
-    if ((in.can_id & CAN_ERR_BUSOFF) != 0u)
-      ++stats_.bus_off;
+    on_error_frame(in.can_id, in.data);
     return CanStatus::kError;
   }
   const bool fd = n == static_cast<long>(CANFD_MTU);
@@ -277,6 +275,75 @@ CanStatus SocketCanPort::receive(CanFrame& frame) {
   std::memcpy(frame.data.data(), in.data, frame.len);
   ++stats_.received;
   return CanStatus::kOk;
+}
+
+void SocketCanPort::set_bus_state(CanBusState s) {
+  if (s == bus_state_)
+    return;
+  bus_state_ = s;
+  ++stats_.state_changes;
+  switch (s) {
+    case CanBusState::kErrorActive:
+      ++stats_.to_error_active;
+      break;
+    case CanBusState::kErrorWarning:
+      ++stats_.to_error_warning;
+      break;
+    case CanBusState::kErrorPassive:
+      ++stats_.to_error_passive;
+      break;
+    case CanBusState::kBusOff:
+      ++stats_.to_bus_off;
+      break;
+  }
+}
+
+void SocketCanPort::on_error_frame(std::uint32_t can_id, const std::uint8_t* data) {
+  ++stats_.error_frames;
+  const std::uint32_t cls = can_id & CAN_ERR_MASK;
+  last_error_class_ = cls;
+  struct ClassCounter {
+    std::uint32_t bit;
+    std::uint64_t SocketCanStats::*counter;
+  };
+  static constexpr ClassCounter kClasses[] = {
+      {CAN_ERR_TX_TIMEOUT, &SocketCanStats::err_tx_timeout},
+      {CAN_ERR_LOSTARB, &SocketCanStats::err_lost_arbitration},
+      {CAN_ERR_CRTL, &SocketCanStats::err_controller},
+      {CAN_ERR_PROT, &SocketCanStats::err_protocol},
+      {CAN_ERR_TRX, &SocketCanStats::err_transceiver},
+      {CAN_ERR_ACK, &SocketCanStats::err_ack},
+      {CAN_ERR_BUSOFF, &SocketCanStats::bus_off},
+      {CAN_ERR_BUSERROR, &SocketCanStats::err_bus_error},
+      {CAN_ERR_RESTARTED, &SocketCanStats::err_restarted},
+  };
+  bool known = false;
+  for (const ClassCounter& c : kClasses) {
+    if ((cls & c.bit) != 0u) {
+      ++(stats_.*c.counter);
+      known = true;
+    }
+  }
+  if (!known)
+    ++stats_.err_other;
+
+  // The state, most severe last so it wins when one frame carries several classes.
+  CanBusState s = bus_state_;
+  if ((cls & CAN_ERR_RESTARTED) != 0u)
+    s = CanBusState::kErrorActive;
+  if ((cls & CAN_ERR_CRTL) != 0u) {
+    const std::uint8_t crtl = data[1];
+    if ((crtl & (CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE)) != 0u)
+      s = CanBusState::kErrorPassive;
+    else if ((crtl & (CAN_ERR_CRTL_RX_WARNING | CAN_ERR_CRTL_TX_WARNING)) != 0u)
+      s = CanBusState::kErrorWarning;
+    else if ((crtl & CAN_ERR_CRTL_ACTIVE) != 0u)
+      s = CanBusState::kErrorActive;
+    // Only RX/TX overflow (or unspecified): a controller problem, no state change.
+  }
+  if ((cls & CAN_ERR_BUSOFF) != 0u)
+    s = CanBusState::kBusOff;
+  set_bus_state(s);
 }
 
 CanStatus SocketCanPort::service() {

@@ -1,6 +1,7 @@
 // The SocketCAN port through a shim of its system calls (this kernel has no CAN): every error
 // path — ENOBUFS/EAGAIN with the stale frame replaced, ENETDOWN, the interface gone and back,
-// error frames and bus-off — and the frame layouts written and read.
+// error frames by class, the bus state they move (warning, passive, bus-off, restarted) — and
+// the frame layouts written and read.
 #include <errno.h>
 #include <gtest/gtest.h>
 #include <linux/can.h>
@@ -229,6 +230,131 @@ TEST(SocketCan, ReceivesFramesAndCountsErrorFrames) {
   ASSERT_EQ(port.receive(f), CanStatus::kOk);
   EXPECT_NE(f.id, 0x181u);  // an extended id keeps its flag: it can never match ours
   EXPECT_EQ(port.receive(f), CanStatus::kWouldBlock);
+}
+
+namespace {
+
+// Queues one error frame as the kernel delivers it (classic layout, 8 data bytes).
+void push_error(FakeOps& ops, std::uint32_t cls, std::uint8_t crtl = 0) {
+  canfd_frame e{};
+  e.can_id = CAN_ERR_FLAG | cls;
+  e.len = CAN_ERR_DLC;
+  e.data[1] = crtl;
+  ops.rx.push_back(e);
+  ops.rx_sizes.push_back(CAN_MTU);
+}
+
+CanStatus read_one(hal::SocketCanPort& port) {
+  hal::CanFrame f;
+  return port.receive(f);
+}
+
+}  // namespace
+
+// Each state the kernel reports, in the order a failing bus goes through them and back.
+TEST(SocketCan, ErrorFramesMoveTheBusState) {
+  FakeOps ops;
+  hal::SocketCanPort port("vcan0", ops);
+  ASSERT_TRUE(port.open());
+  EXPECT_EQ(port.bus_state(), hal::CanBusState::kErrorActive);
+  struct Step {
+    std::uint32_t cls;
+    std::uint8_t crtl;
+    hal::CanBusState after;
+  };
+  const Step steps[] = {
+      {CAN_ERR_CRTL, CAN_ERR_CRTL_RX_WARNING, hal::CanBusState::kErrorWarning},
+      {CAN_ERR_CRTL, CAN_ERR_CRTL_TX_WARNING, hal::CanBusState::kErrorWarning},  // no change
+      {CAN_ERR_CRTL, CAN_ERR_CRTL_TX_PASSIVE, hal::CanBusState::kErrorPassive},
+      {CAN_ERR_CRTL, CAN_ERR_CRTL_RX_OVERFLOW, hal::CanBusState::kErrorPassive},  // kept
+      {CAN_ERR_BUSOFF, 0, hal::CanBusState::kBusOff},
+      {CAN_ERR_RESTARTED, 0, hal::CanBusState::kErrorActive},
+      {CAN_ERR_CRTL, CAN_ERR_CRTL_RX_PASSIVE, hal::CanBusState::kErrorPassive},
+      {CAN_ERR_CRTL, CAN_ERR_CRTL_ACTIVE, hal::CanBusState::kErrorActive},
+  };
+  for (const Step& s : steps) {
+    push_error(ops, s.cls, s.crtl);
+    EXPECT_EQ(read_one(port), CanStatus::kError);
+    EXPECT_EQ(port.bus_state(), s.after)
+        << "class 0x" << std::hex << s.cls << " crtl 0x" << static_cast<int>(s.crtl);
+  }
+  const hal::SocketCanStats& st = port.stats();
+  EXPECT_EQ(st.error_frames, 8u);
+  EXPECT_EQ(st.err_controller, 6u);
+  EXPECT_EQ(st.bus_off, 1u);
+  EXPECT_EQ(st.err_restarted, 1u);
+  EXPECT_EQ(st.state_changes, 6u);  // warning, passive, bus-off, active, passive, active
+  EXPECT_EQ(st.to_error_warning, 1u);
+  EXPECT_EQ(st.to_error_passive, 2u);
+  EXPECT_EQ(st.to_bus_off, 1u);
+  EXPECT_EQ(st.to_error_active, 2u);
+  EXPECT_EQ(st.received, 0u);  // none of them reached the protocol
+}
+
+// Protocol violation, ACK, lost arbitration, transceiver, TX timeout, bus error: counted by
+// class, the state kept; a frame with several classes counts in each, the worst state wins.
+TEST(SocketCan, OtherErrorClassesAreCountedWithoutAStateChange) {
+  FakeOps ops;
+  hal::SocketCanPort port("vcan0", ops);
+  ASSERT_TRUE(port.open());
+  push_error(ops, CAN_ERR_PROT);
+  push_error(ops, CAN_ERR_PROT);
+  push_error(ops, CAN_ERR_ACK);
+  push_error(ops, CAN_ERR_LOSTARB);
+  push_error(ops, CAN_ERR_TRX);
+  push_error(ops, CAN_ERR_TX_TIMEOUT);
+  push_error(ops, CAN_ERR_BUSERROR);
+  push_error(ops, CAN_ERR_CNT);  // a class this port does not name
+  for (int i = 0; i < 8; ++i)
+    EXPECT_EQ(read_one(port), CanStatus::kError);
+  const hal::SocketCanStats& st = port.stats();
+  EXPECT_EQ(port.bus_state(), hal::CanBusState::kErrorActive);
+  EXPECT_EQ(st.state_changes, 0u);
+  EXPECT_EQ(st.error_frames, 8u);
+  EXPECT_EQ(st.err_protocol, 2u);
+  EXPECT_EQ(st.err_ack, 1u);
+  EXPECT_EQ(st.err_lost_arbitration, 1u);
+  EXPECT_EQ(st.err_transceiver, 1u);
+  EXPECT_EQ(st.err_tx_timeout, 1u);
+  EXPECT_EQ(st.err_bus_error, 1u);
+  EXPECT_EQ(st.err_other, 1u);
+  EXPECT_EQ(st.err_controller, 0u);
+  EXPECT_EQ(port.last_error_class(), static_cast<std::uint32_t>(CAN_ERR_CNT));
+
+  push_error(ops, CAN_ERR_PROT | CAN_ERR_CRTL | CAN_ERR_BUSOFF, CAN_ERR_CRTL_TX_PASSIVE);
+  EXPECT_EQ(read_one(port), CanStatus::kError);
+  EXPECT_EQ(port.bus_state(), hal::CanBusState::kBusOff);
+  EXPECT_EQ(st.err_protocol, 3u);
+  EXPECT_EQ(st.err_controller, 1u);
+  EXPECT_EQ(st.bus_off, 1u);
+  EXPECT_EQ(st.state_changes, 1u);
+}
+
+// A data frame queued behind an error frame is still read; a reopen starts error-active.
+TEST(SocketCan, ReadsPastErrorFramesAndReopensErrorActive) {
+  FakeOps ops;
+  hal::SocketCanPort port("vcan0", ops);
+  ASSERT_TRUE(port.open());
+  push_error(ops, CAN_ERR_BUSOFF);
+  canfd_frame fb{};
+  fb.can_id = 0x181;
+  fb.len = 32;
+  ops.rx.push_back(fb);
+  ops.rx_sizes.push_back(CANFD_MTU);
+  EXPECT_EQ(read_one(port), CanStatus::kError);
+  hal::CanFrame f;
+  ASSERT_EQ(port.receive(f), CanStatus::kOk);
+  EXPECT_EQ(f.id, 0x181u);
+  EXPECT_EQ(port.bus_state(), hal::CanBusState::kBusOff);
+  ops.read_error = ENODEV;
+  EXPECT_EQ(read_one(port), CanStatus::kGone);
+  EXPECT_EQ(port.bus_state(), hal::CanBusState::kBusOff);  // closed: nothing new learnt
+  ops.read_error = EAGAIN;
+  ops.index = 12;
+  EXPECT_EQ(port.service(), CanStatus::kOk);
+  EXPECT_EQ(port.stats().reopens, 1u);
+  EXPECT_EQ(port.bus_state(), hal::CanBusState::kErrorActive);
+  EXPECT_EQ(port.stats().to_error_active, 0u);  // a reset, not a reported recovery
 }
 
 TEST(SocketCan, RealSocketFailsCleanlyWithoutCan) {

@@ -51,13 +51,37 @@ struct CanFrame {
   std::array<std::uint8_t, 64> data{};
 };
 
+// kError from receive(): nothing for the protocol was read (a CAN error frame, a malformed
+// read); more frames may be pending behind it.
 enum class CanStatus : std::uint8_t { kOk, kWouldBlock, kBufferFull, kNetworkDown, kGone, kError };
+
+// The CAN controller's fault confinement state (ISO 11898-1): error counters below 96, at or
+// above 96 (warning), at or above 128 (passive: no active error flags), bus-off (TEC > 255:
+// off the bus until restarted).
+enum class CanBusState : std::uint8_t { kErrorActive, kErrorWarning, kErrorPassive, kBusOff };
 
 class CanPort {
  public:
   virtual ~CanPort() = default;
   virtual CanStatus send(const CanFrame& frame) = 0;  // never blocks
   virtual CanStatus receive(CanFrame& frame) = 0;     // kWouldBlock when nothing is pending
+  // The state as the port last learnt it; a port that cannot tell (the in-memory bus) is
+  // always error-active.
+  virtual CanBusState bus_state() const { return CanBusState::kErrorActive; }
 };
+
+constexpr const char* to_string(CanBusState s) {
+  switch (s) {
+    case CanBusState::kErrorActive:
+      return "error-active";
+    case CanBusState::kErrorWarning:
+      return "error-warning";
+    case CanBusState::kErrorPassive:
+      return "error-passive";
+    case CanBusState::kBusOff:
+      return "bus-off";
+  }
+  return "?";
+}
 
 }  // namespace ffdrive::hal

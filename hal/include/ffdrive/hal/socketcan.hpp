@@ -8,8 +8,13 @@
 //            first on the next send/service. ENETDOWN -> kNetworkDown. ENODEV/ENXIO or an
 //            interface whose index vanished -> kGone: the socket is closed and service()
 //            reopens it when the interface is back (up again).
-//   receive: kWouldBlock when nothing is pending. A CAN error frame is counted by class and
-//            answered as kError (last_error_class() says which: bus-off, controller, ...).
+//   receive: kWouldBlock when nothing is pending. A CAN error frame (linux/can/error.h) is
+//            counted by class and answered as kError (last_error_class() says which); it also
+//            moves bus_state(): CAN_ERR_BUSOFF -> kBusOff, CAN_ERR_RESTARTED -> kErrorActive,
+//            CAN_ERR_CRTL by data[1]: RX/TX passive -> kErrorPassive, RX/TX warning ->
+//            kErrorWarning, CAN_ERR_CRTL_ACTIVE -> kErrorActive. Other classes (protocol
+//            violation, ACK, lost arbitration, transceiver, ...) are counted, the state kept.
+//            A reopen starts at kErrorActive (a new binding knows nothing of the old errors).
 //
 // Every system call goes through SocketCanOps, so tests inject each error without a kernel
 // that has CAN (these machines have none; docs/hil.md).
@@ -44,7 +49,20 @@ struct SocketCanStats {
   std::uint64_t dropped = 0;   // parked frames dropped: more identifiers parked than slots
   std::uint64_t buffer_full = 0, would_block = 0, network_down = 0, gone = 0, other_errors = 0;
   std::uint64_t error_frames = 0;
-  std::uint64_t bus_off = 0;  // error frames of class CAN_ERR_BUSOFF
+  // Error frames by class bit (one frame may carry several classes).
+  std::uint64_t err_tx_timeout = 0;        // CAN_ERR_TX_TIMEOUT
+  std::uint64_t err_lost_arbitration = 0;  // CAN_ERR_LOSTARB
+  std::uint64_t err_controller = 0;        // CAN_ERR_CRTL
+  std::uint64_t err_protocol = 0;          // CAN_ERR_PROT
+  std::uint64_t err_transceiver = 0;       // CAN_ERR_TRX
+  std::uint64_t err_ack = 0;               // CAN_ERR_ACK
+  std::uint64_t bus_off = 0;               // CAN_ERR_BUSOFF
+  std::uint64_t err_bus_error = 0;         // CAN_ERR_BUSERROR
+  std::uint64_t err_restarted = 0;         // CAN_ERR_RESTARTED
+  std::uint64_t err_other = 0;             // frames with none of the classes above
+  // Bus state changes, by the state entered.
+  std::uint64_t state_changes = 0;
+  std::uint64_t to_error_active = 0, to_error_warning = 0, to_error_passive = 0, to_bus_off = 0;
   std::uint64_t reopens = 0;
 };
 
@@ -70,6 +88,7 @@ class SocketCanPort final : public CanPort {
   CanStatus status() const { return status_; }
   int last_errno() const { return last_errno_; }
   std::uint32_t last_error_class() const { return last_error_class_; }
+  CanBusState bus_state() const override { return bus_state_; }
   std::size_t parked() const;
   const SocketCanStats& stats() const { return stats_; }
   const char* ifname() const { return ifname_.data(); }
@@ -80,6 +99,8 @@ class SocketCanPort final : public CanPort {
   void park(const CanFrame& frame);
   CanStatus flush_parked();
   void mark_gone();
+  void on_error_frame(std::uint32_t can_id, const std::uint8_t* data);
+  void set_bus_state(CanBusState s);
 
   SocketCanOps& ops_;
   std::array<char, 32> ifname_{};
@@ -88,6 +109,7 @@ class SocketCanPort final : public CanPort {
   CanStatus status_ = CanStatus::kGone;
   int last_errno_ = 0;
   std::uint32_t last_error_class_ = 0;
+  CanBusState bus_state_ = CanBusState::kErrorActive;
   struct Slot {
     bool used = false;
     std::uint64_t order = 0;  // parking order: the oldest goes out first
