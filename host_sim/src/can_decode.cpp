@@ -118,8 +118,58 @@ bool parse_candump_line(const std::string& line, double& time_s, std::string& if
   return true;
 }
 
+namespace {
+
+// linux/can.h and linux/can/error.h values, spelt out so the decoder reads logs anywhere.
+constexpr std::uint32_t kCanErrFlag = 0x20000000u;
+constexpr std::uint32_t kCanErrMask = 0x1FFFFFFFu;
+
+std::string describe_error_frame(const can::Frame& f) {
+  struct Name {
+    std::uint32_t bit;
+    const char* name;
+  };
+  static constexpr Name kClasses[] = {
+      {0x001, "tx-timeout"},     {0x002, "lost-arbitration"}, {0x004, "controller"},
+      {0x008, "protocol"},       {0x010, "transceiver"},      {0x020, "no-ack"},
+      {0x040, "bus-off"},        {0x080, "bus-error"},        {0x100, "restarted"},
+      {0x200, "error-counters"},
+  };
+  static constexpr Name kCrtl[] = {
+      {0x01, "rx-overflow"}, {0x02, "tx-overflow"}, {0x04, "rx-warning"}, {0x08, "tx-warning"},
+      {0x10, "rx-passive"},  {0x20, "tx-passive"},  {0x40, "active"},
+  };
+  const std::uint32_t cls = f.id & kCanErrMask;
+  std::string s = fmt("CAN error frame class=0x%03X", cls);
+  for (const Name& n : kClasses) {
+    if ((cls & n.bit) != 0u)
+      s += std::string(" ") + n.name;
+  }
+  if ((cls & 0x004u) != 0u && f.len > 1) {
+    s += " crtl=";
+    bool any = false;
+    for (const Name& n : kCrtl) {
+      if ((f.data[1] & n.bit) != 0u) {
+        s += std::string(any ? "," : "") + n.name;
+        any = true;
+      }
+    }
+    if (!any)
+      s += "unspecified";
+  }
+  s += " data=";
+  for (std::size_t i = 0; i < f.len && i < 8; ++i)
+    s += fmt("%02X", f.data[i]);
+  return s;
+}
+
+}  // namespace
+
 std::string describe_frame(const can::Frame& f) {
   using can::Reject;
+  // An error frame (8-digit id with CAN_ERR_FLAG; the parser marks 8-digit ids with bit 31).
+  if ((f.id & 0x80000000u) != 0u && (f.id & kCanErrFlag) != 0u)
+    return describe_error_frame(f);
   switch (f.id) {
     case can::kNmtId: {
       can::Nmt m;

@@ -86,3 +86,24 @@ TEST(CanDecode, DecodesAFileAndRefusesGarbage) {
   EXPECT_FALSE(sim::decode_candump_file(path + ".missing", sink, err));
   std::fclose(sink);
 }
+
+// candump -l writes an error frame with its 8-digit id (CAN_ERR_FLAG set): named by class and
+// controller state, never taken for a protocol frame.
+TEST(CanDecode, DescribesErrorFrames) {
+  double t = 0.0;
+  std::string ifname;
+  can::Frame f;
+  ASSERT_TRUE(sim::parse_candump_line("(1.5) vcan0 20000004#0004000000000000", t, ifname, f));
+  EXPECT_EQ(sim::describe_frame(f),
+            "CAN error frame class=0x004 controller crtl=rx-warning data=0004000000000000");
+  ASSERT_TRUE(sim::parse_candump_line("(1.6) vcan0 20000004#0020000000000000", t, ifname, f));
+  EXPECT_NE(sim::describe_frame(f).find("crtl=tx-passive"), std::string::npos);
+  ASSERT_TRUE(sim::parse_candump_line("(1.7) vcan0 20000040#0000000000000000", t, ifname, f));
+  EXPECT_EQ(sim::describe_frame(f), "CAN error frame class=0x040 bus-off data=0000000000000000");
+  ASSERT_TRUE(sim::parse_candump_line("(1.8) vcan0 20000108#0000000000000000", t, ifname, f));
+  EXPECT_EQ(sim::describe_frame(f),
+            "CAN error frame class=0x108 protocol restarted data=0000000000000000");
+  // An extended data frame (no error flag) stays refused as an unknown id.
+  ASSERT_TRUE(sim::parse_candump_line("(1.9) vcan0 12345678#00", t, ifname, f));
+  EXPECT_NE(sim::describe_frame(f).find("REFUSED (unknown id)"), std::string::npos);
+}
