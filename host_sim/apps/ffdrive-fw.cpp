@@ -353,7 +353,7 @@ struct Run {
         session.stats(), session.controller().status().state, session.controller().status().faults,
         session.completed(), session.failure(), o.realtime ? "realtime" : "lockstep", rt_note,
         misses, rtt_n ? rtt_sum_us / static_cast<double>(rtt_n) : 0.0, rtt_max_us, period_max_us,
-        port.stats());
+        port.stats(), session.bus_state());
     const std::string full = report + limits_report(session);
     std::fputs(full.c_str(), stdout);
     if (!sim::write_text(o.out + "/fw_report.txt", full))
@@ -389,7 +389,14 @@ struct Run {
     hal::CanFrame h;
     while (now_ns() < end) {
       wait_readable(port, 100'000'000ull);
-      while (port.receive(h) == hal::CanStatus::kOk) {
+      for (int errors = 0; errors < sim::BusStateMonitor::kMaxErrorsPerRead;) {
+        const hal::CanStatus r = port.receive(h);
+        if (r == hal::CanStatus::kError) {
+          ++errors;  // an error frame: the port counts it (and the bus state), read on
+          continue;
+        }
+        if (r != hal::CanStatus::kOk)
+          break;
         if (h.id == can::heartbeat_id(can::kDriveNode))
           return true;
         session.handle(sim::from_hal(h));

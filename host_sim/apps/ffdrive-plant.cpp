@@ -187,6 +187,7 @@ int main(int argc, char** argv) {
   kv("port_network_down", port.stats().network_down);
   kv("port_gone", port.stats().gone);
   kv("port_reopens", port.stats().reopens);
+  report += sim::bus_report(s.bus, drive.bus_state(), port.stats());
   kv("drive_fault", drive.fault() ? 1 : 0);
   kv("idle_timeout", timed_out ? 1 : 0);
   std::fputs(report.c_str(), stdout);

@@ -97,7 +97,7 @@ std::string session_report(const SessionStats& s, control::State state, std::uin
                            bool completed, const std::string& failure, const char* mode,
                            const std::string& realtime_note, std::uint64_t deadline_misses,
                            double rtt_mean_us, double rtt_max_us, double period_max_us,
-                           const hal::SocketCanStats& port) {
+                           const hal::SocketCanStats& port, hal::CanBusState bus_state) {
   std::string r;
   char buf[256];
   auto kv = [&](const char* k, const char* fmt, auto v) {
@@ -140,10 +140,46 @@ std::string session_report(const SessionStats& s, control::State state, std::uin
   kv("port_gone", "%" PRIu64, port.gone);
   kv("port_reopens", "%" PRIu64, port.reopens);
   kv("port_replaced", "%" PRIu64, port.replaced);
+  r += bus_report(s.bus, bus_state, port);
   kv("final_state", "%s", control::to_string(state));
   kv("faults", "0x%x", faults);
   kv("completed", "%d", completed ? 1 : 0);
   kv("failure", "%s", failure.c_str());
+  return r;
+}
+
+std::string bus_report(const BusStateStats& node, hal::CanBusState state,
+                       const hal::SocketCanStats& port) {
+  std::string r;
+  char buf[96];
+  auto kv = [&](const char* k, unsigned long long v) {
+    std::snprintf(buf, sizeof buf, "%s=%llu\n", k, v);
+    r += buf;
+  };
+  kv("bus_rx_errors", node.rx_errors);
+  kv("bus_error_bursts", node.error_bursts);
+  kv("bus_transitions", node.transitions);
+  kv("bus_to_error_active", node.to_error_active);
+  kv("bus_to_error_warning", node.to_error_warning);
+  kv("bus_to_error_passive", node.to_error_passive);
+  kv("bus_to_bus_off", node.to_bus_off);
+  kv("bus_emcy_sent", node.emcy_sent);
+  r += std::string("bus_state=") + hal::to_string(state) + "\n";
+  kv("port_err_tx_timeout", port.err_tx_timeout);
+  kv("port_err_lost_arbitration", port.err_lost_arbitration);
+  kv("port_err_controller", port.err_controller);
+  kv("port_err_protocol", port.err_protocol);
+  kv("port_err_transceiver", port.err_transceiver);
+  kv("port_err_ack", port.err_ack);
+  kv("port_err_bus_off", port.bus_off);
+  kv("port_err_bus_error", port.err_bus_error);
+  kv("port_err_restarted", port.err_restarted);
+  kv("port_err_other", port.err_other);
+  kv("port_state_changes", port.state_changes);
+  kv("port_to_error_active", port.to_error_active);
+  kv("port_to_error_warning", port.to_error_warning);
+  kv("port_to_error_passive", port.to_error_passive);
+  kv("port_to_bus_off", port.to_bus_off);
   return r;
 }
 

@@ -172,7 +172,7 @@ inline constexpr std::uint16_t kFault = 1u << 3;
 inline constexpr std::uint16_t kVoltageEnabled = 1u << 4;  // power stage on
 inline constexpr std::uint16_t kQuickStopOff = 1u << 5;    // 0 while a stop ramp runs
 inline constexpr std::uint16_t kSwitchOnDisabled = 1u << 6;
-inline constexpr std::uint16_t kWarning = 1u << 7;  // saturation, late frames held
+inline constexpr std::uint16_t kWarning = 1u << 7;  // saturation, late frames, CAN not active
 inline constexpr std::uint16_t kRemote = 1u << 9;
 inline constexpr std::uint16_t kTargetReached = 1u << 10;   // holding a point
 inline constexpr std::uint16_t kInternalLimit = 1u << 11;   // a torque limit hit this tick
@@ -215,10 +215,12 @@ inline constexpr std::uint8_t kHbPreOperational = 0x7F;
 // ---- EMCY error codes (CiA 301 table) ----
 
 inline constexpr std::uint16_t kEmcyNoError = 0x0000;
-inline constexpr std::uint16_t kEmcyCommunication = 0x8100;   // a frame was refused
-inline constexpr std::uint16_t kEmcyLifeGuard = 0x8130;       // cyclic frame timeout
-inline constexpr std::uint16_t kEmcyPdoLength = 0x8210;       // PDO of the wrong length
-inline constexpr std::uint16_t kEmcyDeviceSpecific = 0xFF00;  // a controller fault latched
+inline constexpr std::uint16_t kEmcyCommunication = 0x8100;    // a frame refused; bus warning
+inline constexpr std::uint16_t kEmcyCanPassive = 0x8120;       // CAN controller error passive
+inline constexpr std::uint16_t kEmcyLifeGuard = 0x8130;        // cyclic frame timeout
+inline constexpr std::uint16_t kEmcyBusOffRecovered = 0x8140;  // back on the bus after bus-off
+inline constexpr std::uint16_t kEmcyPdoLength = 0x8210;        // PDO of the wrong length
+inline constexpr std::uint16_t kEmcyDeviceSpecific = 0xFF00;   // a controller fault latched
 
 // ---- Decoded messages ----
 

@@ -43,6 +43,78 @@ inline hal::CanFrame to_hal(const can::Frame& f) {
   return h;
 }
 
+// ---- The CAN controller's state as a node reports it (docs/protocol.md, "Bus state") ----
+//
+// Error frames are not protocol frames: a receive() answering kError is counted and skipped,
+// never handled and never fed to a watchdog. After reading, the node compares the port's
+// bus_state() with the last one it saw and reports a change with one EMCY (CiA 301):
+//   -> error-warning           0x8100 communication, error register 0x11
+//   -> error-passive           0x8120 CAN in error passive mode, 0x11
+//   -> bus-off                 none: a node in bus-off cannot transmit (its 0x8140 follows)
+//   bus-off -> any             0x8140 recovered from bus-off, register per the new state
+//   warning/passive -> active  0x0000 error reset / no error, register 0x00
+// The EMCY's frame_id field carries the state entered (0 active .. 3 bus-off), count the
+// transitions so far. Neither node latches a fault on it: if frames really stop, the
+// firmware's feedback watchdog latches kWatchdog (category 1) and the drive's command timeout
+// removes torque.
+
+struct BusStateStats {
+  std::uint32_t rx_errors = 0;     // receive() answered kError: error frames, never handled
+  std::uint32_t error_bursts = 0;  // reads cut short by kMaxErrorsPerRead (an error storm)
+  std::uint32_t transitions = 0;   // bus state changes seen
+  std::uint32_t to_error_active = 0, to_error_warning = 0, to_error_passive = 0, to_bus_off = 0;
+  std::uint32_t emcy_sent = 0;  // bus-state EMCYs accepted by the port
+};
+
+// The EMCY for a change from -> to; false when none is sent (entering bus-off).
+bool bus_state_emcy(hal::CanBusState from, hal::CanBusState to, std::uint32_t transitions,
+                    can::Emcy& out);
+
+class BusStateMonitor {
+ public:
+  // An error storm must not hold a tick: at most this many kError answers per read of the
+  // port; the rest stay queued for the next one.
+  static constexpr int kMaxErrorsPerRead = 64;
+
+  // Reads every pending frame: handle(frame) for each kOk; kError counted and skipped; stops
+  // on kWouldBlock, kBufferFull, kNetworkDown or kGone. Returns the frames handled.
+  template <typename Handle>
+  static int read_all(hal::CanPort& port, BusStateStats& stats, Handle&& handle) {
+    int n = 0, errors = 0;
+    hal::CanFrame h;
+    for (;;) {
+      switch (port.receive(h)) {
+        case hal::CanStatus::kOk:
+          handle(from_hal(h));
+          ++n;
+          continue;
+        case hal::CanStatus::kError:
+          ++stats.rx_errors;
+          if (++errors < kMaxErrorsPerRead)
+            continue;
+          ++stats.error_bursts;
+          return n;
+        case hal::CanStatus::kWouldBlock:
+        case hal::CanStatus::kBufferFull:
+        case hal::CanStatus::kNetworkDown:
+        case hal::CanStatus::kGone:
+          return n;
+      }
+      return n;
+    }
+  }
+
+  // Compares the port's state with the last one seen: on a change counts it into `stats` and
+  // fills `emcy` with what to send; true when an EMCY is to go out.
+  bool update(hal::CanBusState now, BusStateStats& stats, can::Emcy& emcy);
+
+  hal::CanBusState state() const { return state_; }
+  bool error_active() const { return state_ == hal::CanBusState::kErrorActive; }
+
+ private:
+  hal::CanBusState state_ = hal::CanBusState::kErrorActive;
+};
+
 // What the drive node needs from a simulated arm.
 class DrivePlant {
  public:
@@ -101,6 +173,7 @@ struct DriveNodeStats {
   std::uint32_t send_failures = 0;   // feedback or EMCY not accepted by the port
   can::RejectCounters rejects;       // refused frames by reason
   can::SeqTracker command_seq;       // loss / duplicates / reordering of the RPDO
+  BusStateStats bus;                 // error frames and bus-state changes (EMCYs sent)
 };
 
 class DriveNode {
@@ -115,6 +188,7 @@ class DriveNode {
   bool stop_requested() const { return stop_requested_; }  // NMT stop received
   bool fault() const { return fault_; }
   const DriveNodeStats& stats() const { return stats_; }
+  hal::CanBusState bus_state() const { return bus_.state(); }
   const Log& rows() const { return rows_; }
 
  private:
@@ -128,6 +202,7 @@ class DriveNode {
   DrivePlant& plant_;
   DriveNodeConfig config_;
   DriveNodeStats stats_;
+  BusStateMonitor bus_;
   Log rows_;
   bool started_ = false;
   std::uint8_t sync_counter_ = 0;

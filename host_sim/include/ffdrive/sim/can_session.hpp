@@ -8,6 +8,13 @@
 //   ... session.drain() until session.feedback_ready() or the tick's deadline ...
 //   session.finish_tick();           // controller tick on the feedback, RPDO k
 //
+// Error frames (receive() answering kError) are counted and skipped: never handled, never fed
+// to the watchdog, and never a reason to stop reading the frames queued behind them. After
+// each drain the port's bus_state() is compared with the last one seen; a change goes out as
+// one EMCY (sim::bus_state_emcy) and the statusword carries kWarning while the controller is
+// not error-active. Bus-off latches nothing by itself: if the frames really stop, the
+// feedback watchdog does (kWatchdog, category 1).
+//
 // Feedback watchdog: a tick without the feedback answering its SYNC is run with
 // TickInput::feedback_fresh = false: the controller coasts on the last speed and latches
 // kWatchdog after watchdog_ticks of it (stop category 1). Only the drive's feedback TPDO for
@@ -67,6 +74,7 @@ struct SessionStats {
   std::uint32_t deadline_misses = 0;  // reported by the caller's timer loop
   can::RejectCounters rejects;
   can::SeqTracker feedback_seq;
+  BusStateStats bus;  // error frames skipped, bus-state changes and their EMCYs
 };
 
 template <typename S>
@@ -94,16 +102,26 @@ class FirmwareSession {
       send(f);
   }
 
-  // Reads every frame pending on the port.
+  // Reads every frame pending on the port (past error frames), then reports a change of the
+  // bus state. Returns the protocol frames handled.
   int drain() {
-    int n = 0;
-    hal::CanFrame h;
-    while (port_.receive(h) == hal::CanStatus::kOk) {
-      handle(from_hal(h));
-      ++n;
+    const int n =
+        BusStateMonitor::read_all(port_, stats_.bus, [this](const can::Frame& f) { handle(f); });
+    can::Emcy e;
+    if (bus_.update(port_.bus_state(), stats_.bus, e)) {
+      can::Frame out;
+      if (can::encode(can::kFirmwareNode, e, out) == can::Reject::kNone &&
+          port_.send(to_hal(out)) == hal::CanStatus::kOk) {
+        ++stats_.bus.emcy_sent;
+        ++stats_.emcy_sent;
+      } else {
+        ++stats_.send_failures;
+      }
     }
     return n;
   }
+
+  hal::CanBusState bus_state() const { return bus_.state(); }
 
   bool feedback_ready() const { return have_feedback_; }
 
@@ -287,6 +305,8 @@ class FirmwareSession {
       w |= kInternalLimit | kWarning;
     if (late_run_ != 0u)
       w |= kFeedbackLate | kWarning;
+    if (!bus_.error_active())
+      w |= kWarning;  // the CAN controller counts errors (warning, passive) or was bus-off
     return w;
   }
 
@@ -533,6 +553,7 @@ class FirmwareSession {
   robot::RneaModel<S> model_;
   control::Controller<S> ctrl_;
   SessionStats stats_;
+  BusStateMonitor bus_;
   Log rows_;
   std::uint32_t tick_ = 0;
   std::uint8_t sync_counter_ = 0;  // 0 before the first SYNC; then 1..240

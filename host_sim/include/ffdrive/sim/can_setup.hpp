@@ -30,6 +30,11 @@ std::string session_report(const SessionStats& s, control::State state, std::uin
                            bool completed, const std::string& failure, const char* mode,
                            const std::string& realtime_note, std::uint64_t deadline_misses,
                            double rtt_mean_us, double rtt_max_us, double period_max_us,
-                           const hal::SocketCanStats& port);
+                           const hal::SocketCanStats& port, hal::CanBusState bus_state);
+// The CAN error lines both programs print: what the node saw (error frames skipped, bus-state
+// changes, EMCYs, the state at the end) and the port's error frames by class and state
+// changes (bus_* and port_err_* / port_to_* keys).
+std::string bus_report(const BusStateStats& node, hal::CanBusState state,
+                       const hal::SocketCanStats& port);
 
 }  // namespace ffdrive::sim
