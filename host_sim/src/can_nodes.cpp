@@ -124,19 +124,17 @@ DriveNode::DriveNode(hal::CanPort& port, DrivePlant& plant, const DriveNodeConfi
 }
 
 int DriveNode::service() {
-  const int n =
-      BusStateMonitor::read_all(port_, stats_.bus, [this](const can::Frame& f) { handle(f); });
-  can::Emcy e;
-  if (bus_.update(port_.bus_state(), stats_.bus, e)) {
-    can::Frame out;
-    if (can::encode(can::kDriveNode, e, out) == can::Reject::kNone &&
-        port_.send(to_hal(out)) == hal::CanStatus::kOk) {
-      ++stats_.bus.emcy_sent;
-    } else {
-      ++stats_.send_failures;
-    }
-  }
-  return n;
+  return bus_.read_all(
+      port_, stats_.bus, [this](const can::Frame& f) { handle(f); },
+      [this](const can::Emcy& e) {
+        can::Frame out;
+        if (can::encode(can::kDriveNode, e, out) == can::Reject::kNone &&
+            port_.send(to_hal(out)) == hal::CanStatus::kOk) {
+          ++stats_.bus.emcy_sent;
+        } else {
+          ++stats_.send_failures;
+        }
+      });
 }
 
 void DriveNode::handle(const can::Frame& f) {

@@ -5,6 +5,7 @@
 // EMCY with its CiA 301 code; the statusword warns while the controller is not error-active.
 #include <gtest/gtest.h>
 
+#include <deque>
 #include <memory>
 #include <vector>
 
@@ -27,13 +28,21 @@ JointVec<double> pose() {
   return q;
 }
 
-// A port in front of a memory-bus port: `errors_pending` error frames are read before whatever
-// the bus holds (as if queued ahead of it), and the bus state is what the test sets.
+// A port in front of a memory-bus port: the error frames of `state_errors` (each moving the bus
+// state to its value, as SocketCanPort does on reading one), then `errors_pending` plain ones,
+// are read before whatever the bus holds (as if queued ahead of it); otherwise the bus state
+// is what the test sets.
 class ScriptedPort final : public hal::CanPort {
  public:
   explicit ScriptedPort(hal::CanPort& inner) : inner_(inner) {}
   hal::CanStatus send(const hal::CanFrame& f) override { return inner_.send(f); }
   hal::CanStatus receive(hal::CanFrame& f) override {
+    if (!state_errors.empty()) {
+      state = state_errors.front();
+      state_errors.pop_front();
+      ++errors_read;
+      return hal::CanStatus::kError;
+    }
     if (errors_pending > 0) {
       --errors_pending;
       ++errors_read;
@@ -43,6 +52,7 @@ class ScriptedPort final : public hal::CanPort {
   }
   CanBusState bus_state() const override { return state; }
 
+  std::deque<CanBusState> state_errors;
   int errors_pending = 0;
   int errors_read = 0;
   CanBusState state = CanBusState::kErrorActive;
@@ -256,6 +266,25 @@ TEST(BusState, FirmwareReportsEachTransitionOnce) {
   EXPECT_EQ(rig.fw->controller().state(), State::kHolding);  // bus-off latched nothing
   EXPECT_EQ(rig.fw->controller().status().faults, 0u);
   EXPECT_EQ(rig.fw->stats().feedback_late, 0u);
+}
+
+// Several changes read in one drain (error frames back to back) are each reported, in order.
+TEST(BusState, ChangesInOneDrainAreNotMerged) {
+  Rig rig;
+  for (int i = 0; i < 5; ++i)
+    ASSERT_TRUE(rig.tick());
+  rig.emcys(can::kFirmwareNode);
+  rig.fw_port.state_errors = {CanBusState::kErrorWarning, CanBusState::kErrorPassive,
+                              CanBusState::kBusOff, CanBusState::kErrorActive};
+  ASSERT_TRUE(rig.tick());
+  EXPECT_EQ(rig.fw_port.errors_read, 4);
+  const std::vector<can::Emcy> e = rig.emcys(can::kFirmwareNode);
+  ASSERT_EQ(e.size(), 3u);
+  EXPECT_EQ(e[0].error_code, can::kEmcyCommunication);
+  EXPECT_EQ(e[1].error_code, can::kEmcyCanPassive);
+  EXPECT_EQ(e[2].error_code, can::kEmcyBusOffRecovered);
+  EXPECT_EQ(rig.fw->stats().bus.transitions, 4u);
+  EXPECT_EQ(rig.fw->stats().bus.to_bus_off, 1u);
 }
 
 // Bus-off with the frames really gone: error frames keep coming, the feedback does not; the

@@ -77,31 +77,39 @@ class BusStateMonitor {
   static constexpr int kMaxErrorsPerRead = 64;
 
   // Reads every pending frame: handle(frame) for each kOk; kError counted and skipped; stops
-  // on kWouldBlock, kBufferFull, kNetworkDown or kGone. Returns the frames handled.
-  template <typename Handle>
-  static int read_all(hal::CanPort& port, BusStateStats& stats, Handle&& handle) {
+  // on kWouldBlock, kBufferFull, kNetworkDown or kGone. The port's bus state is compared after
+  // each error frame (on SocketCAN only they move it, so two changes read in one go are not
+  // merged into one) and once more at the end; emit(emcy) for each change that sends one.
+  // Returns the protocol frames handled.
+  template <typename Handle, typename Emit>
+  int read_all(hal::CanPort& port, BusStateStats& stats, Handle&& handle, Emit&& emit) {
     int n = 0, errors = 0;
     hal::CanFrame h;
-    for (;;) {
+    bool more = true;
+    while (more) {
       switch (port.receive(h)) {
         case hal::CanStatus::kOk:
           handle(from_hal(h));
           ++n;
-          continue;
+          break;
         case hal::CanStatus::kError:
           ++stats.rx_errors;
-          if (++errors < kMaxErrorsPerRead)
-            continue;
-          ++stats.error_bursts;
-          return n;
+          check(port, stats, emit);
+          if (++errors >= kMaxErrorsPerRead) {
+            ++stats.error_bursts;
+            more = false;
+          }
+          break;
         case hal::CanStatus::kWouldBlock:
         case hal::CanStatus::kBufferFull:
         case hal::CanStatus::kNetworkDown:
         case hal::CanStatus::kGone:
-          return n;
+          more = false;
+          break;
       }
-      return n;
     }
+    check(port, stats, emit);
+    return n;
   }
 
   // Compares the port's state with the last one seen: on a change counts it into `stats` and
@@ -112,6 +120,13 @@ class BusStateMonitor {
   bool error_active() const { return state_ == hal::CanBusState::kErrorActive; }
 
  private:
+  template <typename Emit>
+  void check(const hal::CanPort& port, BusStateStats& stats, Emit& emit) {
+    can::Emcy e;
+    if (update(port.bus_state(), stats, e))
+      emit(e);
+  }
+
   hal::CanBusState state_ = hal::CanBusState::kErrorActive;
 };
 

@@ -10,10 +10,10 @@
 //
 // Error frames (receive() answering kError) are counted and skipped: never handled, never fed
 // to the watchdog, and never a reason to stop reading the frames queued behind them. After
-// each drain the port's bus_state() is compared with the last one seen; a change goes out as
-// one EMCY (sim::bus_state_emcy) and the statusword carries kWarning while the controller is
-// not error-active. Bus-off latches nothing by itself: if the frames really stop, the
-// feedback watchdog does (kWatchdog, category 1).
+// each error frame and after each drain the port's bus_state() is compared with the last one
+// seen; a change goes out as one EMCY (sim::bus_state_emcy) and the statusword carries kWarning
+// while the controller is not error-active. Bus-off latches nothing by itself: if the frames really
+// stop, the feedback watchdog does (kWatchdog, category 1).
 //
 // Feedback watchdog: a tick without the feedback answering its SYNC is run with
 // TickInput::feedback_fresh = false: the controller coasts on the last speed and latches
@@ -102,23 +102,21 @@ class FirmwareSession {
       send(f);
   }
 
-  // Reads every frame pending on the port (past error frames), then reports a change of the
-  // bus state. Returns the protocol frames handled.
+  // Reads every frame pending on the port, past error frames, and reports each change of the
+  // bus state (BusStateMonitor::read_all). Returns the protocol frames handled.
   int drain() {
-    const int n =
-        BusStateMonitor::read_all(port_, stats_.bus, [this](const can::Frame& f) { handle(f); });
-    can::Emcy e;
-    if (bus_.update(port_.bus_state(), stats_.bus, e)) {
-      can::Frame out;
-      if (can::encode(can::kFirmwareNode, e, out) == can::Reject::kNone &&
-          port_.send(to_hal(out)) == hal::CanStatus::kOk) {
-        ++stats_.bus.emcy_sent;
-        ++stats_.emcy_sent;
-      } else {
-        ++stats_.send_failures;
-      }
-    }
-    return n;
+    return bus_.read_all(
+        port_, stats_.bus, [this](const can::Frame& f) { handle(f); },
+        [this](const can::Emcy& e) {
+          can::Frame out;
+          if (can::encode(can::kFirmwareNode, e, out) == can::Reject::kNone &&
+              port_.send(to_hal(out)) == hal::CanStatus::kOk) {
+            ++stats_.bus.emcy_sent;
+            ++stats_.emcy_sent;
+          } else {
+            ++stats_.send_failures;
+          }
+        });
   }
 
   hal::CanBusState bus_state() const { return bus_.state(); }
