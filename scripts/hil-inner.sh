@@ -47,8 +47,9 @@ cd "$HIL_OUT" || finish 4
 rm -f candump-*.log can.log fw_rows.txt plant_rows.txt log.csv metrics.json fw_report.txt \
   plant_report.txt client.txt decoded.txt
 
-# candump -l writes candump-<date>.log in the working directory (-D: survives a link down).
-candump -D -l "$ifname" >> "$log" 2>&1 &
+# candump -l writes candump-<date>.log in the working directory (-D: survives a link down);
+# ",0:0,#FFFFFFFF" logs the CAN error frames too, beside every data frame.
+candump -D -l "$ifname,0:0,#FFFFFFFF" >> "$log" 2>&1 &
 dump=$!
 sleep 0.2
 
@@ -87,6 +88,33 @@ case "$HIL_SCENARIO" in
     wait $p; prc=$?
     [ $crc -eq 0 ] || rc=10
     ;;
+  errframes)
+    # The lockstep gate run while real CAN error frames (cansend, CAN_ERR_FLAG in the id, 8
+    # data bytes) go out on the interface: af_can delivers them to every socket with an error
+    # filter, i.e. to both programs. The hold after the path is 6 s (check_hil.py runs the
+    # in-process twin with the same) so the run outlasts the injection with a wide margin; the
+    # injector starts on the first drive feedback and, after its last frame, waits for a SYNC:
+    # proof that the firmware was still running when every error frame was on the bus.
+    timeout 120 candump -n 1 "$ifname,181:7FF" > first-feedback.txt 2>&1 &
+    w=$!
+    "$plant" --can "$ifname" --out . > plant.out 2> plant.err &
+    p=$!
+    "$fw" --can "$ifname" --mode lockstep --method complete --after-stop-s 6 --quiet --out . \
+      > fw.out 2> fw.err &
+    f=$!
+    if wait $w; then
+      say "first feedback at $(date +%s.%N): injecting"
+      sh "$HIL_TESTS/errframes_inject.sh" "$ifname" > inject.txt 2>&1
+      irc=$?
+    else
+      say "no drive feedback within 120 s: nothing injected"
+      irc=12
+    fi
+    say "injector exit $irc at $(date +%s.%N)"
+    wait $f; rc=$?
+    wait $p; prc=$?
+    [ $irc -eq 0 ] || rc=11
+    ;;
   ifdown)
     # The interface goes down, comes back, is deleted and re-created under a real-time run:
     # both programs must report it and reopen; the firmware's watchdog must latch (safe).
@@ -104,7 +132,7 @@ case "$HIL_SCENARIO" in
     kill -INT $dump 2>/dev/null   # candump ends with its interface; restart it
     wait $dump 2>/dev/null
     for c in candump-*.log; do [ -f "$c" ] && mv "$c" can-before.log; done
-    candump -D -l "$ifname" >> "$log" 2>&1 &
+    candump -D -l "$ifname,0:0,#FFFFFFFF" >> "$log" 2>&1 &
     dump=$!
     wait $f; rc=$?
     [ $rc -eq 1 ] && rc=0

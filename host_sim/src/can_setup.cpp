@@ -132,6 +132,7 @@ std::string session_report(const SessionStats& s, control::State state, std::uin
   }
   kv("ignored", "%u", s.ignored);
   kv("emcy_sent", "%u", s.emcy_sent);
+  kv("drive_emcy", "%u", s.drive_emcy);
   kv("send_failures", "%u", s.send_failures);
   kv("encode_failures", "%u", s.encode_failures);
   kv("port_buffer_full", "%" PRIu64, port.buffer_full);

@@ -7,7 +7,7 @@ if(FFDRIVE_SANITIZE)
   return()
 endif()
 
-foreach(scenario lockstep client realtime ifdown)
+foreach(scenario lockstep client realtime ifdown errframes)
   set(name ${FFDRIVE_TEST_PREFIX}hil.can_${scenario})
   add_test(NAME ${name}
            COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/hil_test.sh ${scenario}

@@ -10,6 +10,13 @@ client    python3-can talked to the firmware (can_client.py all PASS); the firmw
 ifdown    under a real-time run the interface goes down and up, then is deleted and
           re-created: both programs report it (ENETDOWN, gone), reopen it, the feedback resumes
           and the watchdog has latched (safe).
+errframes the lockstep run (hold 6 s after the path) while tests/hil/errframes_inject.sh sends 9
+          real error frames with cansend: both programs counted exactly those (by class), went
+          warning -> passive -> bus-off -> active -> warning -> active, each sent the EMCYs
+          0x8100 0x8120 0x8140 0x8100 0x0000 in that order after their causes in the candump
+          capture, warned in their statusword exactly while not error-active; the path
+          completed without a fault, and the tick log and metrics are byte-identical to the
+          in-process run (error frames do not change control).
 realtime  at least 10 s of 1 ms ticks; deadline misses reported (report and status frames);
           out of fault when the longest run without feedback stayed within the watchdog's
           tolerance, otherwise a latched watchdog fault (the safe reaction); torque commands
@@ -59,12 +66,89 @@ def same_bytes(a, b):
         return fa.read() == fb.read()
 
 
+def check_errframes(lines):
+    with open(os.path.join(out, "inject.txt")) as f:
+        print(f.read().rstrip())
+    total = sum(INJECTED_BY_CLASS.values())
+    for who, r in (("firmware", rep), ("plant", plant)):
+        got = {c: int(r["port_err_" + c]) for c in list(INJECTED_BY_CLASS) + list(OTHER_CLASSES)}
+        want = dict(INJECTED_BY_CLASS, **{c: 0 for c in OTHER_CLASSES})
+        check("%s counted the %d injected error frames" % (who, total),
+              int(r["port_error_frames"]) == total and int(r["bus_rx_errors"]) == total,
+              "port %s, node %s" % (r["port_error_frames"], r["bus_rx_errors"]))
+        check("%s counted them by class" % who, got == want, got)
+        states = {s: int(r["port_to_" + s]) for s in STATES_ENTERED}
+        check("%s port entered each state as injected" % who,
+              states == STATES_ENTERED and int(r["port_state_changes"]) == 6, states)
+        node = {s: int(r["bus_to_" + s]) for s in STATES_ENTERED}
+        check("%s reported every transition (6) and sent 5 EMCYs" % who,
+              node == STATES_ENTERED and r["bus_transitions"] == "6" and
+              r["bus_emcy_sent"] == "5" and r["bus_error_bursts"] == "0", node)
+        check("%s back to error-active at the end" % who, r["bus_state"] == "error-active",
+              r["bus_state"])
+    check("firmware received the drive's 5 EMCYs", rep["drive_emcy"] == "5", rep["drive_emcy"])
+    check("no frame refused by either node", rep["rejected"] == "0" and plant["rejected"] == "0")
+
+    # The capture, in order: error frames, each node's bus-state EMCYs, statuswords.
+    errs = [i for i, l in enumerate(lines) if " CAN error frame " in l]
+    check("capture holds the %d error frames" % total, len(errs) == total, len(errs))
+    sync_idx = [i for i, l in enumerate(lines) if " SYNC counter=" in l]
+    check("every error frame landed while the run was going",
+          len(errs) == total and sync_idx and sync_idx[0] < errs[0] and errs[-1] < sync_idx[-1])
+    classes = [l.split("class=")[1].split()[0] for l in (lines[i] for i in errs)]
+    if errs:
+        at = [sum(1 for i in sync_idx if i < e) for e in (errs[0], errs[-1])]
+        print("error frames %s between SYNC %d and %d of %d" %
+              (" ".join(classes), at[0], at[1], len(sync_idx)))
+
+    def stamp(line):
+        return float(line.split()[0])
+
+    latencies = []
+    for node, name in ((0x10, "firmware"), (0x01, "drive")):
+        tag = "EMCY node=0x%02X " % node
+        emcy = [i for i, l in enumerate(lines) if tag in l and "reason=ok" in l]
+        seq = []
+        for i in emcy:
+            f = lines[i]
+            seq.append((int(f.split("code=")[1].split()[0], 16),
+                        int(f.split("id/faults=")[1].split()[0], 16)))
+        check("%s bus-state EMCYs in order %s" % (name, ["0x%04X" % c for c, _ in EMCY_SEQUENCE]),
+              seq == EMCY_SEQUENCE, ["0x%04X/%d" % x for x in seq])
+        if seq != EMCY_SEQUENCE or len(errs) != total:
+            continue
+        after = all(errs[c] < e for c, e in zip(EMCY_CAUSE, emcy))
+        check("%s: each EMCY after the error frame that caused it" % name, after)
+        latencies += [stamp(lines[e]) - stamp(lines[errs[c]]) for c, e in zip(EMCY_CAUSE, emcy)]
+        # Statusword warning bit (0x0080) while not error-active: between the first EMCY
+        # (warning) and 0x8140 (recovered), and between the 2nd 0x8100 and 0x0000.
+        if node == 0x10:
+            words = [(i, int(l.split("statusword=")[1].split()[0], 16)) for i, l in
+                     enumerate(lines) if " firmware status " in l]
+        else:
+            words = [(i, int(l.split("statusword=")[1].split()[0], 16)) for i, l in
+                     enumerate(lines) if " drive feedback " in l]
+        inside = [w for i, w in words if emcy[0] < i < emcy[2] or emcy[3] < i < emcy[4]]
+        check("%s statusword warns while not error-active (%d frames)" % (name, len(inside)),
+              len(inside) > 0 and all(w & 0x0080 for w in inside))
+        if node == 0x01:
+            # The drive warns for nothing else in lockstep (no late command): clear elsewhere.
+            outside = [w for i, w in words if i < emcy[0] or emcy[2] < i < emcy[3] or
+                       i > emcy[4]]
+            check("drive statusword without warning while error-active (%d frames)" %
+                  len(outside), len(outside) > 0 and not any(w & 0x0080 for w in outside))
+    if latencies:
+        print("error frame -> EMCY: max %.1f ms, mean %.1f ms over %d" %
+              (1e3 * max(latencies), 1e3 * sum(latencies) / len(latencies), len(latencies)))
+
+
 rep = report("fw_report.txt")
 plant = report("plant_report.txt")
 ticks = int(rep["ticks"])
 print("firmware: " + ", ".join("%s=%s" % (k, rep[k]) for k in (
     "mode", "scheduling", "ticks", "deadline_misses", "feedback_late", "max_late_run",
-    "rtt_mean_us", "rtt_max_us", "rejected", "final_state", "faults")))
+    "rtt_mean_us", "rtt_max_us", "rejected", "port_error_frames", "bus_transitions",
+    "final_state", "faults")))
 if scenario in ("realtime", "ifdown"):
     # Real time on shared cores: a SYNC may be lost on the way (a starved socket), and none
     # pass while the interface is down or gone; counted.
@@ -81,7 +165,18 @@ check("torque commands finite and within limits",
       all(p == p and p <= l * (1 + 1e-6) for p, l in zip(peaks, limits)),
       "peak %s limit %s" % (peaks, limits))
 
-if scenario == "lockstep":
+# tests/hil/errframes_inject.sh: what it sends, by class (SocketCanStats counters), and what
+# the nodes must make of it. The hold after the path is scripts/hil-inner.sh's --after-stop-s.
+ERRFRAMES_AFTER_STOP_S = "6"
+INJECTED_BY_CLASS = {"controller": 4, "protocol": 3, "bus_off": 1, "restarted": 1}
+OTHER_CLASSES = ("tx_timeout", "lost_arbitration", "transceiver", "ack", "bus_error", "other")
+STATES_ENTERED = {"error_warning": 2, "error_passive": 1, "bus_off": 1, "error_active": 2}
+# (EMCY code, state entered: 0 active, 1 warning, 2 passive, 3 bus-off); none entering bus-off.
+EMCY_SEQUENCE = [(0x8100, 1), (0x8120, 2), (0x8140, 0), (0x8100, 1), (0x0000, 0)]
+# Index (0-based, among the error frames) of the frame that causes each EMCY.
+EMCY_CAUSE = [0, 2, 5, 7, 8]
+
+if scenario in ("lockstep", "errframes"):
     check("trajectory completed, no fault", rep["completed"] == "1" and rep["faults"] == "0x0",
           rep["final_state"])
     check("every tick had its feedback (lockstep)",
@@ -92,8 +187,9 @@ if scenario == "lockstep":
     check("rows merge", p.returncode == 0, p.stderr.strip())
     inproc = os.path.join(out, "inproc")
     os.makedirs(inproc, exist_ok=True)
+    extra = ["--after-stop-s", ERRFRAMES_AFTER_STOP_S] if scenario == "errframes" else []
     p = subprocess.run([fw, "--inproc", "--method", "complete", "--seed", "1", "--quiet",
-                        "--out", inproc], capture_output=True, text=True)
+                        "--out", inproc] + extra, capture_output=True, text=True)
     check("in-process run over the memory bus", p.returncode == 0, p.stdout + p.stderr)
     for name in ("fw_rows.txt", "plant_rows.txt", "log.csv", "metrics.json"):
         check("%s bit-identical to the in-process run" % name,
@@ -107,6 +203,8 @@ if scenario == "lockstep":
     check("nothing refused in the log", count(lines, "REFUSED") == 0, count(lines, "REFUSED"))
     print("sample:\n  " + "\n  ".join(l for l in lines[:400] if "drive command" in l
                                        and "0x000F" in l)[:600])
+    if scenario == "errframes":
+        check_errframes(lines)
 
 elif scenario == "client":
     with open(os.path.join(out, "client.txt")) as f:
