@@ -17,7 +17,8 @@
 //            A reopen starts at kErrorActive (a new binding knows nothing of the old errors).
 //
 // Every system call goes through SocketCanOps, so tests inject each error without a kernel
-// that has CAN (these machines have none; docs/hil.md).
+// that has CAN (these machines have none; docs/hil.md); hil.can_errframes sends real error
+// frames on vcan inside User-Mode Linux.
 
 #include <array>
 #include <cstddef>
