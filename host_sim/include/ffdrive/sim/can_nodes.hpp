@@ -46,8 +46,9 @@ inline hal::CanFrame to_hal(const can::Frame& f) {
 // ---- The CAN controller's state as a node reports it (docs/protocol.md, "Bus state") ----
 //
 // Error frames are not protocol frames: a receive() answering kError is counted and skipped,
-// never handled and never fed to a watchdog. After reading, the node compares the port's
-// bus_state() with the last one it saw and reports a change with one EMCY (CiA 301):
+// never handled and never fed to a watchdog. After each error frame and after each read of the
+// port, the node compares the port's bus_state() with the last one it saw and reports a change
+// with one EMCY (CiA 301):
 //   -> error-warning           0x8100 communication, error register 0x11
 //   -> error-passive           0x8120 CAN in error passive mode, 0x11
 //   -> bus-off                 none: a node in bus-off cannot transmit (its 0x8140 follows)
