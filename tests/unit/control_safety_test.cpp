@@ -37,7 +37,7 @@ struct Rig {
   std::uint32_t tick = 0;
   JointVec<double> last_cmd = JointVec<double>::Zero();
   double max_rate_excess = 0.0;  // > 0: a command stepped more than its rate limit
-  bool power_on = false;          // the last tick's TickOutput::power_stage_on
+  bool power_on = false;         // the last tick's TickOutput::power_stage_on
 
   // zero_j1: the J1 counter value at joint angle 0 (the others read 0 there).
   explicit Rig(Method m = Method::kComplete, std::int64_t zero_j1 = 0)
