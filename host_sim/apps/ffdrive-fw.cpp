@@ -5,7 +5,6 @@
 // in-memory bus (--inproc), the merge of the two programs' row files (--merge), a candump log
 // decoder (--decode) and the bus-load table (--bus-load).
 #include <errno.h>
-#include <poll.h>
 #include <sched.h>
 #include <sys/mman.h>
 #include <sys/timerfd.h>
@@ -25,6 +24,7 @@
 #include "ffdrive/can/budget.hpp"
 #include "ffdrive/hal/socketcan.hpp"
 #include "ffdrive/sim/can_decode.hpp"
+#include "ffdrive/sim/can_lockstep.hpp"
 #include "ffdrive/sim/can_session.hpp"
 #include "ffdrive/sim/can_setup.hpp"
 #include "ffdrive/sim/metrics.hpp"
@@ -69,16 +69,9 @@ int fail(const std::string& msg) {
   return 2;
 }
 
-std::uint64_t now_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::uint64_t>(ts.tv_sec) * 1'000'000'000ull +
-         static_cast<std::uint64_t>(ts.tv_nsec);
-}
-
 // Stage timers in real time: nanoseconds of the monotonic clock (the budget is 500 µs).
 struct NsCycles {
-  std::uint32_t cycle_count() { return static_cast<std::uint32_t>(now_ns()); }
+  std::uint32_t cycle_count() { return static_cast<std::uint32_t>(sim::monotonic_ns()); }
 };
 
 struct Options {
@@ -263,7 +256,7 @@ struct Run {
     }
     sim::FirmwareSession<S> session(port, robot::nominal(), q_points, sc, q_points.front());
     // Wait for the drive (its heartbeat) so that no SYNC goes out before it listens.
-    if (!wait_for_drive(port, session))
+    if (!sim::wait_for_drive(port, session, 60'000'000'000ull))
       return fail("no heartbeat from the drive (node 1) within 60 s: is ffdrive-plant running?");
 
     std::string rt_note = "lockstep";
@@ -284,7 +277,7 @@ struct Run {
         std::uint64_t expirations = 0;
         if (read(tfd, &expirations, sizeof expirations) != sizeof expirations)
           continue;
-        const std::uint64_t wake = now_ns();
+        const std::uint64_t wake = sim::monotonic_ns();
         if (last_wake != 0) {
           const double period_us = static_cast<double>(wake - last_wake) * 1e-3;
           if (period_us > period_max_us)
@@ -296,17 +289,17 @@ struct Run {
           session.add_deadline_misses(static_cast<std::uint32_t>(expirations - 1));
         }
         session.begin_tick();
-        const std::uint64_t sync_ns = now_ns();
+        const std::uint64_t sync_ns = sim::monotonic_ns();
         const std::uint64_t deadline = sync_ns + o.deadline_us * 1000u;
         session.drain();
         while (!session.feedback_ready()) {
-          const std::uint64_t t = now_ns();
-          if (t >= deadline || !wait_readable(port, deadline - t))
+          const std::uint64_t t = sim::monotonic_ns();
+          if (t >= deadline || !sim::wait_readable(port, deadline - t))
             break;
           session.drain();
         }
         if (session.feedback_ready()) {
-          const double rtt = static_cast<double>(now_ns() - sync_ns) * 1e-3;
+          const double rtt = static_cast<double>(sim::monotonic_ns() - sync_ns) * 1e-3;
           rtt_sum_us += rtt;
           rtt_max_us = rtt > rtt_max_us ? rtt : rtt_max_us;
           ++rtt_n;
@@ -318,32 +311,14 @@ struct Run {
       }
       close(tfd);
     } else {
-      sim::LockstepCycles cycles;
-      while (!session.done()) {
-        session.begin_tick();
-        const std::uint64_t sync_ns = now_ns();
-        const std::uint64_t deadline = sync_ns + 5'000'000'000ull;
-        session.drain();
-        while (!session.feedback_ready()) {
-          const std::uint64_t t = now_ns();
-          if (t >= deadline) {
-            session.send_stop();
-            return fail("lockstep: no feedback from the drive for 5 s at tick " +
-                        std::to_string(session.tick()));
-          }
-          wait_readable(port, deadline - t);
-          session.drain();
-          if (port.status() != hal::CanStatus::kOk)
-            port.service();
-        }
-        const double rtt = static_cast<double>(now_ns() - sync_ns) * 1e-3;
-        rtt_sum_us += rtt;
-        rtt_max_us = rtt > rtt_max_us ? rtt : rtt_max_us;
-        ++rtt_n;
-        cycles.cycles += 1000;
-        session.finish_tick(cycles);
-        progress(session);
-      }
+      sim::LockstepStats ls;
+      std::string err;
+      if (!sim::run_lockstep(port, session, 5'000'000'000ull, ls, err,
+                             [this](const sim::FirmwareSession<S>& s) { progress(s); }))
+        return fail(err);
+      rtt_sum_us = ls.rtt_mean_us * static_cast<double>(ls.ticks);
+      rtt_max_us = ls.rtt_max_us;
+      rtt_n = ls.ticks;
     }
     session.send_stop();
     if (!o.quiet)
@@ -384,37 +359,6 @@ struct Run {
       limit += buf;
     }
     return r + peak + "\n" + limit + "\n";
-  }
-
-  bool wait_for_drive(hal::SocketCanPort& port, sim::FirmwareSession<S>& session) {
-    const std::uint64_t end = now_ns() + 60'000'000'000ull;
-    hal::CanFrame h;
-    while (now_ns() < end) {
-      wait_readable(port, 100'000'000ull);
-      for (int errors = 0; errors < sim::BusStateMonitor::kMaxErrorsPerRead;) {
-        const hal::CanStatus r = port.receive(h);
-        if (r == hal::CanStatus::kError) {
-          ++errors;  // an error frame: the port counts it (and the bus state), read on
-          continue;
-        }
-        if (r != hal::CanStatus::kOk)
-          break;
-        if (h.id == can::heartbeat_id(can::kDriveNode))
-          return true;
-        session.handle(sim::from_hal(h));
-      }
-    }
-    return false;
-  }
-
-  static bool wait_readable(hal::SocketCanPort& port, std::uint64_t timeout_ns) {
-    if (port.fd() < 0)
-      return false;
-    pollfd p{port.fd(), POLLIN, 0};
-    timespec ts{};
-    ts.tv_sec = static_cast<time_t>(timeout_ns / 1'000'000'000ull);
-    ts.tv_nsec = static_cast<long>(timeout_ns % 1'000'000'000ull);
-    return ppoll(&p, 1, &ts, nullptr) > 0;
   }
 
   static std::string setup_realtime() {

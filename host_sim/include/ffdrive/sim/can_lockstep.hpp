@@ -18,7 +18,8 @@ std::uint64_t monotonic_ns();
 bool wait_readable(hal::SocketCanPort& port, std::uint64_t timeout_ns);
 
 // Waits for the drive's heartbeat (node 1) so that no SYNC goes out before it listens; other
-// frames go to the session. False after timeout_ns without one.
+// frames go to the session, error frames are read past (the port counts them and the bus
+// state). False after timeout_ns without one.
 template <typename S>
 bool wait_for_drive(hal::SocketCanPort& port, FirmwareSession<S>& session,
                     std::uint64_t timeout_ns) {
@@ -26,7 +27,14 @@ bool wait_for_drive(hal::SocketCanPort& port, FirmwareSession<S>& session,
   hal::CanFrame h;
   while (monotonic_ns() < end) {
     wait_readable(port, 100'000'000ull);
-    while (port.receive(h) == hal::CanStatus::kOk) {
+    for (int errors = 0; errors < BusStateMonitor::kMaxErrorsPerRead;) {
+      const hal::CanStatus r = port.receive(h);
+      if (r == hal::CanStatus::kError) {
+        ++errors;
+        continue;
+      }
+      if (r != hal::CanStatus::kOk)
+        break;
       if (h.id == can::heartbeat_id(can::kDriveNode))
         return true;
       session.handle(from_hal(h));
