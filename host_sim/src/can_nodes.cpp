@@ -34,6 +34,9 @@ std::uint8_t SimbodyDrivePlant::saturated_mask() const {
   }
   return m;
 }
+void SimbodyDrivePlant::set_brakes(const std::array<bool, kNumJoints>& engaged) {
+  plant_.set_brakes(engaged);
+}
 JointVec<double> SimbodyDrivePlant::motor_torque_actual_Nm() const {
   return plant_.sensors().motor_torque_actual_Nm;
 }
@@ -53,6 +56,9 @@ void RigidDrivePlant::advance_1ms() {
 }
 std::array<std::uint32_t, kNumJoints> RigidDrivePlant::encoders() const {
   return plant_.encoder_raw();
+}
+void RigidDrivePlant::set_brakes(const std::array<bool, kNumJoints>& engaged) {
+  plant_.set_brakes(engaged);
 }
 JointVec<double> RigidDrivePlant::motor_torque_actual_Nm() const {
   JointVec<double> m;
@@ -245,27 +251,49 @@ void DriveNode::on_command(const can::DriveCommand& c) {
 
 void DriveNode::step_plant() {
   const std::uint16_t cw = have_command_ ? last_command_.controlword : can::kCwShutdown;
-  if (!fault_ && cw == can::kCwEnableOperation) {
-    JointVec<double> motor;
-    for (std::size_t j = 0; j < kNumJoints; ++j) {
-      // Cyclic synchronous torque: target + offset, both µN·m (exact integer sum).
-      const std::int64_t sum = static_cast<std::int64_t>(last_command_.target_torque_uNm[j]) +
-                               last_command_.torque_offset_uNm[j];
-      motor(static_cast<Eigen::Index>(j)) = static_cast<double>(sum) * 1e-6;
+  const bool enable = !fault_ && cw == can::kCwEnableOperation;
+  const bool quick = !fault_ && cw == can::kCwQuickStop && powered_;
+  if (enable || quick) {
+    if (enable) {
+      JointVec<double> motor;
+      for (std::size_t j = 0; j < kNumJoints; ++j) {
+        // Cyclic synchronous torque: target + offset, both µN·m (exact integer sum).
+        const std::int64_t sum = static_cast<std::int64_t>(last_command_.target_torque_uNm[j]) +
+                                 last_command_.torque_offset_uNm[j];
+        motor(static_cast<Eigen::Index>(j)) = static_cast<double>(sum) * 1e-6;
+      }
+      quick_stop_active_ = false;
+      applied_Nm_ = slew(motor);
+      powered_ = true;
+    } else {
+      applied_Nm_ = quick_stop_torque();
     }
-    quick_stop_active_ = false;
-    applied_Nm_ = slew(motor);
-    plant_.set_motor_torque(applied_Nm_);
-    powered_ = true;
-  } else if (!fault_ && cw == can::kCwQuickStop && powered_) {
-    applied_Nm_ = quick_stop_torque();
-    plant_.set_motor_torque(applied_Nm_);
+    // The brakes open once the drive carries the load itself: its torque has ramped up to
+    // what it is asked for (no slew cut this millisecond).
+    brake_delay_ms_ = 0;
+    if (braked_ && !slew_cut_) {
+      braked_ = false;
+      plant_.set_brakes({});
+    }
   } else if (powered_) {
-    // Shutdown (the firmware has ramped its command to zero first) or the drive's own fault.
+    // Not producing torque after having been enabled: the spring-applied holding brakes close.
+    // A controlled shutdown (0x0006/0x0007) holds the last torque while they close, then
+    // removes it; "disable voltage" (0x0000, the firmware's category 0) or the drive's own
+    // fault remove it at once and the arm is unheld until they have closed.
     quick_stop_active_ = false;
-    applied_Nm_.setZero();
-    plant_.set_motor_torque(applied_Nm_);
+    const bool hold_while_closing = !fault_ && cw != can::kCwDisableVoltage;
+    if (!braked_ && ++brake_delay_ms_ >= config_.tuning.brake_engage_ms) {
+      braked_ = true;
+      std::array<bool, kNumJoints> all{};
+      all.fill(true);
+      plant_.set_brakes(all);
+      ++stats_.brake_engagements;
+    }
+    if (braked_ || !hold_while_closing)
+      applied_Nm_.setZero();
   }
+  if (powered_)
+    plant_.set_motor_torque(applied_Nm_);
   // Never enabled yet: the holding brakes hold the arm (the plant keeps its reset holding
   // torque), as in sim/experiment.cpp.
   plant_.advance_1ms();
@@ -329,6 +357,7 @@ JointVec<double> DriveNode::slew(const JointVec<double>& motor_Nm) {
       cut = true;
     }
   }
+  slew_cut_ = cut;
   if (cut)
     ++stats_.slew_limited;
   return out;

@@ -190,6 +190,7 @@ struct Plant::Impl {
   JointVec<double> holding_Nm = JointVec<double>::Zero();
   std::array<std::uint64_t, kNumJoints> saturated_ticks{};
   std::uint64_t saturated_any = 0;
+  std::array<bool, kNumJoints> brakes{};  // holding brakes engaged (rotor locked)
   Gaussian noise;
   Vec3<double> g_m_s2 = Vec3<double>::Zero();
 
@@ -313,6 +314,7 @@ struct Plant::Impl {
 
   void reset(const JointVec<double>& q0) {
     state = system.getDefaultState();
+    brakes.fill(false);
     for (std::size_t j = 0; j < kNumJoints; ++j) {
       rotors[j].setOneQ(state, SimTK::MobilizerQIndex(0), q0(ix(j)));
       links[j].setOneQ(state, SimTK::MobilizerQIndex(0), q0(ix(j)));
@@ -405,6 +407,33 @@ void Plant::set_motor_torque_command(const JointVec<double>& motor_torque_Nm) {
   // The forces changed outside the State: drop cached derivatives before the next step.
   m.integ->updAdvancedState().invalidateAllCacheAtOrAbove(SimTK::Stage::Dynamics);
   m.integ->reinitialize(SimTK::Stage::Dynamics, false);
+}
+
+// A holding brake acts on the motor shaft: engaged, the rotor is locked where it is (Simbody
+// lock at position level: q kept, u set to zero) and the link hangs on the gear spring.
+void Plant::set_brakes(const std::array<bool, kNumJoints>& engaged) {
+  Impl& m = *impl_;
+  bool changed = false;
+  SimTK::State& s = m.integ->updAdvancedState();
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    if (engaged[j] == m.brakes[j] || m.config.lock_rotor[j])
+      continue;
+    if (engaged[j])
+      m.rotors[j].lock(s, SimTK::Motion::Position);
+    else
+      m.rotors[j].unlock(s);
+    m.brakes[j] = engaged[j];
+    changed = true;
+  }
+  if (!changed)
+    return;
+  // The lock changed the instance of the system: the integrator restarts from here.
+  m.integ->reinitialize(SimTK::Stage::Instance, false);
+  m.state = m.integ->getState();
+}
+
+const std::array<bool, kNumJoints>& Plant::brakes() const {
+  return impl_->brakes;
 }
 
 void Plant::advance_1ms() {

@@ -90,6 +90,10 @@ struct Outcome {
   std::uint32_t watchdog_after_last_fresh = kNever;  // ticks from the last fresh frame
   std::uint32_t last_fresh_tick = 0;
   std::uint32_t torque_off_tick = kNever;
+  // After torque off the drive's holding brakes hold the arm: the true link angle's largest
+  // move from the torque-off tick on (the brakes close 20 ms after it), and from 50 ms after.
+  double max_off_drift_rad = 0.0, max_braked_drift_rad = 0.0;
+  std::uint32_t brake_engagements = 0;
   double max_hold_drift_rad = 0.0;  // true link angle, from the latch until torque off
   // The hold's drift once the arm has stopped (from 100 ms after the latch until torque off),
   // and the fastest joint's speed at the latch (a fault while moving first has to brake).
@@ -215,6 +219,7 @@ Outcome run(const Scenario& sc) {
   bool holding_fault = false;
   JointVec<double> q_latch = JointVec<double>::Zero();
   JointVec<double> q_settled = JointVec<double>::Zero();
+  JointVec<double> q_off = JointVec<double>::Zero(), q_braked = JointVec<double>::Zero();
   constexpr std::uint32_t kSettleTicks = 100;
   std::uint32_t on_time_prev = 0;
 
@@ -296,9 +301,10 @@ Outcome run(const Scenario& sc) {
     }
     {
       const JointVec<double>& applied = drive.applied_motor_torque_Nm();
-      // The drive's own command timeout removes torque at once (its category 0): the one
-      // step the rate limit does not cover.
-      const bool drive_torque_off = drive.fault() && applied.isZero(0.0);
+      // Torque removal by a stop — the drive's own command timeout, "disable voltage" (the
+      // firmware's category 0), or once the holding brakes have closed — is the one step the
+      // rate limit does not cover.
+      const bool drive_torque_off = applied.isZero(0.0);
       for (Eigen::Index j = 0; j < 6 && !drive_torque_off; ++j) {
         const double gear = static_cast<double>(ccfg.gear_ratio(j));
         const double lim = static_cast<double>(ccfg.torque_limit_Nm(j)) / gear;
@@ -340,9 +346,20 @@ Outcome run(const Scenario& sc) {
     } else {
       holding_fault = false;
     }
-    if (st.fault_torque_off && o.torque_off_tick == kNever)
+    if (st.fault_torque_off && o.torque_off_tick == kNever) {
       o.torque_off_tick = k;
+      q_off = true_q();
+    }
+    if (o.torque_off_tick != kNever) {
+      o.max_off_drift_rad = std::max(o.max_off_drift_rad, (true_q() - q_off).cwiseAbs().maxCoeff());
+      if (k == o.torque_off_tick + 50)
+        q_braked = true_q();
+      if (k >= o.torque_off_tick + 50)
+        o.max_braked_drift_rad =
+            std::max(o.max_braked_drift_rad, (true_q() - q_braked).cwiseAbs().maxCoeff());
+    }
   }
+  o.brake_engagements = drive.stats().brake_engagements;
   fw->send_stop();
   drive.service();
   const auto& st = fw->controller().status();
@@ -582,8 +599,13 @@ TEST(FaultInjection, FeedbackLostForGoodWhileHoldingHoldsThenRemovesTorque) {
   const std::uint32_t held = o.torque_off_tick - o.first(Fault::kWatchdog);
   EXPECT_GE(held, o.fault_hold_ticks);
   EXPECT_LE(held, o.fault_hold_ticks + 1u);
-  std::printf("[fault] hold: %u ticks from the latch to torque off, drift %.2e rad\n", held,
-              o.max_hold_drift_rad);
+  // "Shutdown": the drive holds the torque while its brakes close, then they hold the arm.
+  EXPECT_EQ(o.brake_engagements, 1u);
+  EXPECT_LE(o.max_off_drift_rad, kMaxHoldDrift_rad);
+  std::printf(
+      "[fault] hold: %u ticks from the latch to torque off, drift %.2e rad; after torque "
+      "off (brakes) %.2e rad\n",
+      held, o.max_hold_drift_rad, o.max_off_drift_rad);
 }
 
 // ---- late frames: 0–5 ms of delay ----
@@ -697,9 +719,16 @@ TEST(FaultInjection, StuckEncoderOnAMovingJointLatchesWithinTwoTicksAndCutsTorqu
   // The first repeated value is read at kMidMoveTick: flagged in that tick or the next.
   EXPECT_GE(at, kMidMoveTick);
   EXPECT_LE(at, kMidMoveTick + 1u);
-  EXPECT_EQ(o.controlword_at_first_fault, can::kCwShutdown) << "category 0: power off at once";
-  std::printf("[fault] stuck encoder flagged %u tick(s) after the first repeated reading\n",
-              at - kMidMoveTick + 1u);
+  EXPECT_EQ(o.controlword_at_first_fault, can::kCwDisableVoltage)
+      << "category 0: power off at once (disable voltage), the brakes close on their own";
+  // Torque off at once; the arm moves until the brakes have closed (20 ms), then stays.
+  EXPECT_EQ(o.brake_engagements, 1u);
+  EXPECT_LE(o.max_off_drift_rad, 0.05);
+  EXPECT_LE(o.max_braked_drift_rad, 1e-6);
+  std::printf(
+      "[fault] stuck encoder flagged %u tick(s) after the first repeated reading; "
+      "moved %.2e rad until the brakes closed, %.1e after\n",
+      at - kMidMoveTick + 1u, o.max_off_drift_rad, o.max_braked_drift_rad);
 }
 
 TEST(FaultInjection, BlockedJointLatchesTheFollowingError) {

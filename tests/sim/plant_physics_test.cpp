@@ -48,6 +48,35 @@ TEST(PlantPhysics, HoldsStillAfterResetWithinOneCountForOneSecond) {
   RecordProperty("real_time_factor", std::to_string(1.0 / wall_s));
 }
 
+// The holding brakes lock the rotors where they are: with no motor torque the arm stays (the
+// links hang on the gear springs, already deflected by the holding load), and released it
+// falls — so it was the brakes that held it.
+TEST(PlantPhysics, HoldingBrakesLockTheRotorsAndReleaseThem) {
+  Plant plant(PlantConfig{});
+  plant.reset(test_pose());
+  const JointVec<double> motor0 = plant.sensors().q_motor_true_rad;
+  const JointVec<double> link0 = plant.sensors().q_link_true_rad;
+  std::array<bool, kNumJoints> all{};
+  all.fill(true);
+  plant.set_brakes(all);
+  EXPECT_EQ(plant.brakes(), all);
+  plant.set_motor_torque_command(JointVec<double>::Zero());
+  for (int k = 0; k < 300; ++k)
+    plant.advance_1ms();
+  const double rotor_move = (plant.sensors().q_motor_true_rad - motor0).cwiseAbs().maxCoeff();
+  const double link_move = (plant.sensors().q_link_true_rad - link0).cwiseAbs().maxCoeff();
+  EXPECT_LE(rotor_move, 1e-9) << "a locked rotor does not turn";
+  // The current loop's torque decays to zero: the gear carries the load alone, the same load
+  // it carried at reset, so the link stays within a small fraction of the deflection.
+  EXPECT_LE(link_move, 2e-3);
+  plant.set_brakes({});
+  EXPECT_EQ(plant.brakes(), (std::array<bool, kNumJoints>{}));
+  for (int k = 0; k < 100; ++k)
+    plant.advance_1ms();
+  EXPECT_GT((plant.sensors().q_motor_true_rad - motor0).cwiseAbs().maxCoeff(), 0.01)
+      << "released without torque, the arm falls";
+}
+
 TEST(PlantPhysics, AccelerometersAreQuietAfterResetWhenHolding) {
   PlantConfig c;
   c.sensor_noise = false;  // so that any motion shows

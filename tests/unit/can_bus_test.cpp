@@ -51,6 +51,12 @@ class StillPlant final : public sim::DrivePlant {
   void advance_1ms() override { ++steps; }
   std::array<std::uint32_t, kNumJoints> encoders() const override { return raw_; }
   void set_encoders(const std::array<std::uint32_t, kNumJoints>& raw) { raw_ = raw; }
+  void set_brakes(const std::array<bool, kNumJoints>& engaged) override {
+    brakes = engaged;
+    ++brake_calls;
+  }
+  std::array<bool, kNumJoints> brakes{};
+  int brake_calls = 0;
   std::uint8_t saturated_mask() const override { return 0; }
   JointVec<double> motor_torque_actual_Nm() const override { return last_torque; }
   void record(sim::LogRow& row) const override { row.time_s = static_cast<double>(steps) * 1e-3; }
@@ -544,6 +550,61 @@ TEST(CanDrive, QuickStopHoldsOnTheDrivesOwnEncoder) {
   EXPECT_FALSE(drive.quick_stop_active());
   sync();
   EXPECT_EQ(statusword & (kOperationEnabled | kQuickStopOff), kOperationEnabled | kQuickStopOff);
+}
+
+// Holding brakes: "shutdown" after operation keeps the torque while the brakes close
+// (brake_engage_ms), then removes it; "disable voltage" removes it at once and the brakes close
+// after the same delay; "enable operation" opens them once the torque is back.
+TEST(CanDrive, HoldingBrakesCloseOnShutdownAndOpenOnEnable) {
+  hal::MemoryBus bus;
+  auto* master = bus.open();
+  auto* drive_port = bus.open();
+  StillPlant plant({});
+  sim::DriveNodeConfig dc;
+  sim::DriveNode drive(*drive_port, plant, dc);
+  const std::uint32_t engage_ms = dc.tuning.brake_engage_ms;
+  ASSERT_GE(engage_ms, 2u);
+  std::uint8_t counter = 0;
+  auto tick = [&](std::uint16_t cw, std::int32_t target_uNm) {
+    counter = can::next_sync_counter(counter);
+    can::Frame f;
+    ASSERT_EQ(can::encode(can::Sync{counter}, f), can::Reject::kNone);
+    master->send(frame(f));
+    drive.service();
+    can::DriveCommand c;
+    c.sync_counter = counter;
+    c.controlword = cw;
+    c.target_torque_uNm.fill(target_uNm);
+    ASSERT_EQ(can::encode(c, f), can::Reject::kNone);
+    master->send(frame(f));
+    drive.service();
+  };
+  tick(can::kCwEnableOperation, 30000);
+  EXPECT_DOUBLE_EQ(plant.last_torque(1), 0.03);
+  EXPECT_EQ(plant.brake_calls, 0) << "never braked before: nothing to open";
+  for (std::uint32_t k = 1; k < engage_ms; ++k) {
+    tick(can::kCwShutdown, 0);
+    EXPECT_DOUBLE_EQ(plant.last_torque(1), 0.03) << "held while the brakes close, ms " << k;
+    EXPECT_FALSE(drive.braked());
+  }
+  tick(can::kCwShutdown, 0);
+  EXPECT_TRUE(drive.braked());
+  EXPECT_TRUE(plant.brakes[0] && plant.brakes[5]);
+  EXPECT_DOUBLE_EQ(plant.last_torque(1), 0.0);
+  EXPECT_EQ(drive.stats().brake_engagements, 1u);
+  // Enable again: the torque comes back (within one slew step here), then the brakes open.
+  tick(can::kCwEnableOperation, 30000);
+  EXPECT_DOUBLE_EQ(plant.last_torque(1), 0.03);
+  EXPECT_FALSE(drive.braked());
+  EXPECT_FALSE(plant.brakes[0]);
+  // Disable voltage (category 0): torque off at once, brakes after the same delay.
+  tick(can::kCwDisableVoltage, 0);
+  EXPECT_DOUBLE_EQ(plant.last_torque(1), 0.0);
+  EXPECT_FALSE(drive.braked());
+  for (std::uint32_t k = 1; k < engage_ms; ++k)
+    tick(can::kCwDisableVoltage, 0);
+  EXPECT_TRUE(drive.braked());
+  EXPECT_EQ(drive.stats().brake_engagements, 2u);
 }
 
 TEST(CanRows, ExactFilesRoundTripAndMerge) {

@@ -52,6 +52,15 @@ constexpr StopCategory stop_category(Fault f) {
   return StopCategory::kCat0;
 }
 
+// Whether any of the fault bits asks for a category-0 stop (torque removed at once).
+constexpr bool any_category0(std::uint32_t fault_bits) {
+  for (std::uint32_t b = 1; b != 0u; b <<= 1) {
+    if ((fault_bits & b) != 0u && stop_category(static_cast<Fault>(b)) == StopCategory::kCat0)
+      return true;
+  }
+  return false;
+}
+
 constexpr const char* to_string(Fault f) {
   switch (f) {
     case Fault::kNone:

@@ -141,6 +141,9 @@ class DrivePlant {
   virtual std::uint8_t saturated_mask() const = 0;
   // What the current loops deliver now (motor side): the drive's measured torque.
   virtual JointVec<double> motor_torque_actual_Nm() const = 0;
+  // The holding brakes on the motor shafts (engaged: held where they are). A plant without
+  // brakes ignores it.
+  virtual void set_brakes(const std::array<bool, kNumJoints>& /*engaged*/) {}
   virtual void record(LogRow& row) const = 0;  // the plant's half of a log row
 };
 
@@ -152,6 +155,7 @@ class SimbodyDrivePlant final : public DrivePlant {
   std::array<std::uint32_t, kNumJoints> encoders() const override;
   std::uint8_t saturated_mask() const override;
   JointVec<double> motor_torque_actual_Nm() const override;
+  void set_brakes(const std::array<bool, kNumJoints>& engaged) override;
   void record(LogRow& row) const override;
 
  private:
@@ -167,6 +171,7 @@ class RigidDrivePlant final : public DrivePlant {
   std::array<std::uint32_t, kNumJoints> encoders() const override;
   std::uint8_t saturated_mask() const override { return 0; }
   JointVec<double> motor_torque_actual_Nm() const override;
+  void set_brakes(const std::array<bool, kNumJoints>& engaged) override;
   void record(LogRow& row) const override;
 
  private:
@@ -189,6 +194,9 @@ struct DriveTuning {
   std::array<double, kNumJoints> rad_per_count{};   // motor encoder: 2π / counts per revolution
   std::array<double, kNumJoints> peak_Nm{};         // motor side
   std::array<double, kNumJoints> rate_Nm_per_ms{};  // motor side
+  // Spring-applied holding brakes: milliseconds from "no torque wanted" to closed (small
+  // servo-motor brakes close in 10–40 ms).
+  std::uint32_t brake_engage_ms = 20;
   bool commissioned() const { return rad_per_count[0] > 0.0; }
 };
 // The firmware's gains placed at `pose` (control::place_gains) and its torque and rate limits,
@@ -220,6 +228,7 @@ struct DriveNodeStats {
   std::uint32_t quick_stop_saturated = 0;  // of those, ticks with an axis at its peak torque
   // Ticks the drive's slew limit cut a step (counted, never silent).
   std::uint32_t slew_limited = 0;
+  std::uint32_t brake_engagements = 0;   // holding brakes closed (after having been enabled)
   std::uint32_t torque_frames = 0;       // torque-actual TPDO2 frames sent
   std::uint32_t torque_unencodable = 0;  // a measured torque outside the field: frame not sent
   can::RejectCounters rejects;           // refused frames by reason
@@ -239,6 +248,7 @@ class DriveNode {
   bool stop_requested() const { return stop_requested_; }  // NMT stop received
   bool fault() const { return fault_; }
   bool quick_stop_active() const { return quick_stop_active_; }
+  bool braked() const { return braked_; }
   // The motor torque the drive set for the last millisecond (command or its own hold).
   const JointVec<double>& applied_motor_torque_Nm() const { return applied_Nm_; }
   const DriveNodeStats& stats() const { return stats_; }
@@ -275,6 +285,8 @@ class DriveNode {
   std::uint16_t tx_seq_ = 0;
   std::uint16_t torque_seq_ = 0;
   bool quick_stop_active_ = false;
+  bool braked_ = false, slew_cut_ = false;
+  std::uint32_t brake_delay_ms_ = 0;
   std::array<std::uint32_t, kNumJoints> qs_hold_counts_{}, qs_prev_counts_{};
   JointVec<double> applied_Nm_ = JointVec<double>::Zero();
 };

@@ -351,8 +351,18 @@ class FirmwareSession {
       quick_stop_ = false;
     else if (!have_feedback_ && (st.faults & control::bits(control::Fault::kWatchdog)) != 0u)
       quick_stop_ = true;
-    c.controlword = out.power_stage_on ? (quick_stop_ ? can::kCwQuickStop : can::kCwEnableOperation)
-                                       : can::kCwShutdown;
+    // Torque wanted: enable operation (or the quick stop). Not wanted any more — disabled, or
+    // the fault reaction ended in torque off — the drive is told at once, not after the
+    // controller's ramp to zero: "shutdown" makes it hold its torque while its holding brakes
+    // close, then remove it (the arm never hangs on a ramp); a category-0 fault sends "disable
+    // voltage": torque off at once, the brakes close on their own.
+    const bool producing = control::torque_enabled(st.state) || fault_hold;
+    if (producing && out.power_stage_on)
+      c.controlword = quick_stop_ ? can::kCwQuickStop : can::kCwEnableOperation;
+    else if (st.state == control::State::kFault && control::any_category0(st.faults))
+      c.controlword = can::kCwDisableVoltage;
+    else
+      c.controlword = can::kCwShutdown;
     if (out.power_stage_on && have_feedback_ && (feedback_.statusword & can::sw::kFault) != 0u) {
       c.controlword = can::kCwFaultReset;  // CiA 402 fault reset; enable follows next tick
     }

@@ -178,6 +178,9 @@ class FaultyDrivePlant final : public DrivePlant {
     catch_up();
     return inner_.motor_torque_actual_Nm();
   }
+  void set_brakes(const std::array<bool, kNumJoints>& engaged) override {
+    inner_.set_brakes(engaged);
+  }
   void record(LogRow& row) const override { inner_.record(row); }
 
   // Runs the plant up to the due milliseconds when the drive did not.

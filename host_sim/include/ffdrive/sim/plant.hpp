@@ -102,6 +102,10 @@ class Plant {
   // integrator needs. advance() takes any duration (tests).
   void advance_1ms();
   void advance(double dt_s);
+  // Holding brakes on the motor shafts (spring-applied, driven by the drive node): engaged, a
+  // rotor is locked where it is; released, it turns free again.
+  void set_brakes(const std::array<bool, kNumJoints>& engaged);
+  const std::array<bool, kNumJoints>& brakes() const;
 
   const PlantSensors& sensors() const;
   const robot::Description& true_description() const;  // perturbed, payload included

@@ -23,7 +23,19 @@ class RigidPlant {
   void reset(const JointVec<double>& q0, const JointVec<double>& qd0 = JointVec<double>::Zero()) {
     q_ = q0;
     qd_ = qd0;
+    brakes_.fill(false);
   }
+
+  // Holding brakes (rigid gears: a braked joint stops dead and stays where it is; the free
+  // joints move under the constrained dynamics, q̈_B = 0).
+  void set_brakes(const std::array<bool, kNumJoints>& engaged) {
+    for (std::size_t j = 0; j < kNumJoints; ++j) {
+      if (engaged[j] && !brakes_[j])
+        qd_(static_cast<Eigen::Index>(j)) = 0.0;
+    }
+    brakes_ = engaged;
+  }
+  const std::array<bool, kNumJoints>& brakes() const { return brakes_; }
 
   // Holds the joint torque for one tick of `dt_s`.
   void advance(const JointVec<double>& torque_Nm, double dt_s = kTick_s) {
@@ -61,7 +73,24 @@ class RigidPlant {
     static const JointVec<double> kZero = JointVec<double>::Zero();
     const JointMat<double> m = robot::mass_matrix(model_, data_, q);
     const JointVec<double> h = robot::inverse_dynamics(model_, data_, q, qd, kZero);
-    return m.ldlt().solve(tau - h);
+    bool any = false;
+    for (bool b : brakes_)
+      any = any || b;
+    if (!any)
+      return m.ldlt().solve(tau - h);
+    // Braked joints: zero acceleration; the free ones solve their block of M.
+    JointMat<double> mf = m;
+    JointVec<double> rhs = tau - h;
+    for (std::size_t j = 0; j < kNumJoints; ++j) {
+      if (!brakes_[j])
+        continue;
+      const auto i = static_cast<Eigen::Index>(j);
+      mf.row(i).setZero();
+      mf.col(i).setZero();
+      mf(i, i) = 1.0;
+      rhs(i) = 0.0;
+    }
+    return mf.ldlt().solve(rhs);
   }
 
   robot::Description desc_;
@@ -70,6 +99,7 @@ class RigidPlant {
   int substeps_;
   JointVec<double> q_ = JointVec<double>::Zero();
   JointVec<double> qd_ = JointVec<double>::Zero();
+  std::array<bool, kNumJoints> brakes_{};
 };
 
 }  // namespace ffdrive::sim
