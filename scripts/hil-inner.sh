@@ -128,6 +128,19 @@ case "$HIL_SCENARIO" in
     wait $p; prc=$?
     [ $irc -eq 0 ] || rc=11
     ;;
+  stuck|blocked)
+    # Plant-side fault injection over vcan (docs/reliability.md), lockstep, the gate path with
+    # complete: J1's motor encoder sticks from the plant's millisecond 700 (J1 at 6.9 rad/s
+    # then), or link 2 is blocked at its start angle. The script ends in the fault (exit 1):
+    # check_hil.py judges the reaction.
+    if [ "$HIL_SCENARIO" = stuck ]; then pf="--stuck-encoder 1@700"; else pf="--block-joint 2"; fi
+    "$plant" --can "$ifname" $pf --out . > plant.out 2> plant.err &
+    p=$!
+    "$fw" --can "$ifname" --mode lockstep --method complete --quiet --out . > fw.out 2> fw.err
+    rc=$?
+    [ $rc -eq 1 ] && rc=0
+    wait $p; prc=$?
+    ;;
   ifdown)
     # The interface goes down, comes back, is deleted and re-created under a real-time run:
     # both programs must report it and reopen; the firmware's watchdog must latch (safe).

@@ -2,19 +2,21 @@
 // interfaces, for the hil fault test (tests/hil/fault_hil.sh,
 // docs/reliability.md). Frames from --a go to --b unchanged; frames from --b
 // (the plant's side) go to --a through the faults: random loss, loss bursts,
-// delay, duplicates. It ends 0.2 s after forwarding an NMT stop, or at --max-s.
+// delay, duplicates, reordering (a frame swapped with the next one). It ends
+// 0.2 s after forwarding an NMT stop, or at --max-s.
 //
-//   ffdrive-canfault --a vcan0 --b vcan1 [--loss P] [--burst-every N
-//   --burst-len L]
-//                    [--delay-ms D --delay-p P] [--dup P] [--seed S] [--max-s
-//                    T]
-//                    [--report FILE]
+//   ffdrive-canfault --a vcan0 --b vcan1 [--loss P] [--burst-every N --burst-len L]
+//                    [--delay-ms D --delay-p P] [--dup P] [--reorder P] [--seed S]
+//                    [--max-s T] [--report FILE]
 #include <poll.h>
 #include <time.h>
 
+#include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <deque>
+#include <optional>
 #include <random>
 #include <string>
 
@@ -35,61 +37,102 @@ double now_s() {
 
 struct Options {
   std::string a, b, report;
-  double loss = 0.0, delay_p = 1.0, dup = 0.0, max_s = 60.0;
+  double loss = 0.0, delay_p = 1.0, dup = 0.0, reorder = 0.0, max_s = 60.0;
   long burst_every = 0, burst_len = 0, delay_ms = 0;
   unsigned long seed = 1;
 };
 
-bool parse(int argc, char** argv, Options& o) {
+// A number in [lo, hi], the whole string; a whole number when `whole`.
+bool number(const char* s, double lo, double hi, bool whole, double& out) {
+  char* end = nullptr;
+  errno = 0;
+  const double x = std::strtod(s, &end);
+  if (end == s || *end != '\0' || errno != 0 || !std::isfinite(x) || x < lo || x > hi ||
+      (whole && x != std::floor(x)))
+    return false;
+  out = x;
+  return true;
+}
+
+// Every bad option is named (no silent atof zero).
+bool parse(int argc, char** argv, Options& o, std::string& err) {
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
-    if (i + 1 >= argc)
+    if (i + 1 >= argc) {
+      err = k + " needs a value";
       return false;
+    }
     const char* v = argv[++i];
-    if (k == "--a")
-      o.a = v;
-    else if (k == "--b")
-      o.b = v;
-    else if (k == "--report")
-      o.report = v;
-    else if (k == "--loss")
-      o.loss = std::atof(v);
-    else if (k == "--delay-p")
-      o.delay_p = std::atof(v);
-    else if (k == "--dup")
-      o.dup = std::atof(v);
-    else if (k == "--max-s")
-      o.max_s = std::atof(v);
-    else if (k == "--burst-every")
-      o.burst_every = std::atol(v);
-    else if (k == "--burst-len")
-      o.burst_len = std::atol(v);
-    else if (k == "--delay-ms")
-      o.delay_ms = std::atol(v);
-    else if (k == "--seed")
-      o.seed = std::strtoul(v, nullptr, 10);
-    else
+    double x = 0.0;
+    auto num = [&](double lo, double hi, bool whole) {
+      if (number(v, lo, hi, whole, x))
+        return true;
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "%s must be a %snumber from %g to %g, not '%s'", k.c_str(),
+                    whole ? "whole " : "", lo, hi, v);
+      err = buf;
       return false;
+    };
+    if (k == "--a") {
+      o.a = v;
+    } else if (k == "--b") {
+      o.b = v;
+    } else if (k == "--report") {
+      o.report = v;
+    } else if (k == "--loss" || k == "--delay-p" || k == "--dup" || k == "--reorder") {
+      if (!num(0.0, 1.0, false))
+        return false;
+      (k == "--loss"      ? o.loss
+       : k == "--delay-p" ? o.delay_p
+       : k == "--dup"     ? o.dup
+                          : o.reorder) = x;
+    } else if (k == "--max-s") {
+      if (!num(0.1, 3600.0, false))
+        return false;
+      o.max_s = x;
+    } else if (k == "--burst-every" || k == "--burst-len" || k == "--delay-ms") {
+      if (!num(0.0, 1e6, true))
+        return false;
+      (k == "--burst-every" ? o.burst_every
+       : k == "--burst-len" ? o.burst_len
+                            : o.delay_ms) = static_cast<long>(x);
+    } else if (k == "--seed") {
+      if (!num(0.0, 4e9, true))
+        return false;
+      o.seed = static_cast<unsigned long>(x);
+    } else {
+      err = "unknown option '" + k + "'";
+      return false;
+    }
   }
-  return !o.a.empty() && !o.b.empty() && o.loss >= 0.0 && o.loss <= 1.0 && o.dup >= 0.0 &&
-         o.dup <= 1.0 && o.delay_ms >= 0 && o.burst_every >= 0 && o.burst_len >= 0;
+  if (o.a.empty() || o.b.empty()) {
+    err = "--a IF and --b IF are required";
+    return false;
+  }
+  if (o.burst_len > 0 && o.burst_every <= o.burst_len) {
+    err = "--burst-every must be larger than --burst-len";
+    return false;
+  }
+  return true;
 }
 
 struct Counts {
   unsigned long forwarded_ab = 0, forwarded_ba = 0, lost = 0, burst_lost = 0, delayed = 0,
-                duplicated = 0, send_failures = 0;
+                duplicated = 0, reordered = 0, send_failures = 0;
 };
 
 }  // namespace
 
 int main(int argc, char** argv) {
   Options o;
-  if (!parse(argc, argv, o)) {
+  std::string err;
+  if (!parse(argc, argv, o, err)) {
     std::fprintf(stderr,
+                 "ffdrive-canfault: %s\n"
                  "usage: ffdrive-canfault --a IF --b IF [--loss P] [--burst-every N "
-                 "--burst-len L] [--delay-ms D --delay-p P] [--dup P] [--seed S] "
-                 "[--max-s T] "
-                 "[--report FILE]\n");
+                 "--burst-len L] [--delay-ms D --delay-p P] [--dup P] [--reorder P] [--seed S] "
+                 "[--max-s T] [--report FILE]\n",
+                 err.c_str());
     return 2;
   }
   SocketCanPort a(o.a.c_str()), b(o.b.c_str());
@@ -104,6 +147,7 @@ int main(int argc, char** argv) {
     CanFrame frame;
   };
   std::deque<Held> delayed;
+  std::optional<CanFrame> swapped;  // reordering: held until the next frame has gone out
   Counts c;
   const double t0 = now_s();
   double stop_at = -1.0;
@@ -145,11 +189,21 @@ int main(int argc, char** argv) {
         ++c.delayed;
         continue;
       }
+      if (!swapped && o.reorder > 0.0 && u(rng) < o.reorder) {
+        swapped = f;  // goes out right after the next frame
+        ++c.reordered;
+        continue;
+      }
       send(a, f);
       ++c.forwarded_ba;
       if (u(rng) < o.dup) {
         send(a, f);
         ++c.duplicated;
+      }
+      if (swapped) {
+        send(a, *swapped);
+        ++c.forwarded_ba;
+        swapped.reset();
       }
     }
   }
@@ -157,9 +211,10 @@ int main(int argc, char** argv) {
     if (std::FILE* r = std::fopen(o.report.c_str(), "w")) {
       std::fprintf(r,
                    "forwarded_fw_to_plant=%lu\nforwarded_plant_to_fw=%lu\nlost=%lu\n"
-                   "burst_lost=%lu\ndelayed=%lu\nduplicated=%lu\nsend_failures=%lu\n",
+                   "burst_lost=%lu\ndelayed=%lu\nduplicated=%lu\nreordered=%lu\n"
+                   "send_failures=%lu\n",
                    c.forwarded_ab, c.forwarded_ba, c.lost, c.burst_lost, c.delayed, c.duplicated,
-                   c.send_failures);
+                   c.reordered, c.send_failures);
       std::fclose(r);
     }
   }

@@ -17,6 +17,7 @@
 #include "ffdrive/hal/socketcan.hpp"
 #include "ffdrive/sim/can_nodes.hpp"
 #include "ffdrive/sim/can_setup.hpp"
+#include "ffdrive/sim/fault_bus.hpp"
 #include "ffdrive/sim/ident_io.hpp"
 #include "ffdrive/sim/plant.hpp"
 #include "ffdrive/sim/rigid_plant.hpp"
@@ -38,6 +39,10 @@ void usage(std::FILE* f) {
                "                         starts at the excitation's first point, not the path's\n"
                "  --torque-actual        map TPDO2 0x281: the measured motor torques after each\n"
                "                         feedback (what ffdrive-ident run --can logs)\n"
+               "  --stuck-encoder J@MS   fault injection: joint J's (1-6) motor encoder repeats\n"
+               "                         its value from the plant's millisecond MS on\n"
+               "  --block-joint J        fault injection: link J (1-6) is blocked at its start\n"
+               "                         angle (Simbody plant only)\n"
                "  --command-timeout N    SYNCs without a command before torque off (default 10)\n"
                "  --idle-timeout-s T     give up after T s without a frame (default 60)\n"
                "  --out DIR              plant_rows.txt, plant_report.txt (default .)\n");
@@ -60,6 +65,7 @@ int main(int argc, char** argv) {
   std::string can_if, points_file, path_list, excitation_file, out = ".";
   double seed = 1.0, payload_kg = 3.0, command_timeout = 10.0, idle_timeout_s = 60.0;
   bool rigid = false, torque_actual = false;
+  double stuck_joint = 0, stuck_ms = 0, blocked_joint = 0;  // 0: none (joints count from 1)
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&](const char* name) -> const char* {
@@ -93,7 +99,20 @@ int main(int argc, char** argv) {
       excitation_file = value("--excitation");
     else if (a == "--torque-actual")
       torque_actual = true;
-    else if (a == "--command-timeout")
+    else if (a == "--stuck-encoder") {
+      const std::string v = value("--stuck-encoder");
+      const auto at = v.find('@');
+      if (at == std::string::npos || !sim::parse_number(v.substr(0, at).c_str(), stuck_joint) ||
+          !sim::parse_number(v.substr(at + 1).c_str(), stuck_ms) || stuck_joint < 1 ||
+          stuck_joint > 6 || stuck_joint != static_cast<int>(stuck_joint) || stuck_ms < 0 ||
+          stuck_ms > 1e9 || stuck_ms != static_cast<long>(stuck_ms))
+        return fail("--stuck-encoder must be J@MS (joint 1-6, a whole millisecond), got '" + v +
+                    "'");
+    } else if (a == "--block-joint") {
+      number("--block-joint", 1, 6, blocked_joint);
+      if (blocked_joint != static_cast<int>(blocked_joint))
+        return fail("--block-joint must be a joint number 1-6");
+    } else if (a == "--command-timeout")
       number("--command-timeout", 1, 1000, command_timeout);
     else if (a == "--idle-timeout-s")
       number("--idle-timeout-s", 0.1, 3600, idle_timeout_s);
@@ -115,6 +134,9 @@ int main(int argc, char** argv) {
   std::filesystem::create_directories(out, ec);
   if (ec)
     return fail("cannot create --out '" + out + "': " + ec.message());
+
+  if (blocked_joint != 0 && rigid)
+    return fail("--block-joint needs the Simbody plant (not --rigid)");
 
   std::vector<JointVec<double>> q_points;
   std::string err;
@@ -138,6 +160,8 @@ int main(int argc, char** argv) {
   sim::PlantConfig pc;
   pc.seed = static_cast<std::uint64_t>(seed);
   pc.payload_kg = payload_kg;
+  if (blocked_joint != 0)
+    pc.lock_link[static_cast<std::size_t>(blocked_joint) - 1] = true;
   std::unique_ptr<sim::Plant> simbody;
   std::unique_ptr<sim::RigidPlant> rigid_plant;
   std::unique_ptr<sim::DrivePlant> plant;
@@ -155,7 +179,13 @@ int main(int argc, char** argv) {
   dc.send_torque_actual = torque_actual;
   // Commissioned as the firmware places its gains: at the first point of the run.
   dc.tuning = sim::commission_drive(desc, q_points.front());
-  sim::DriveNode drive(port, *plant, dc);  // sends the boot-up heartbeat
+  // Fault injection between the arm and its drive (sim/fault_bus.hpp): a stuck encoder. The
+  // wrapper's catch-up is not used (the drive sees every SYNC here), so it only passes through.
+  sim::FaultyDrivePlant faulty(*plant, dc.command_timeout_syncs);
+  if (stuck_joint != 0)
+    faulty.stick_encoder(static_cast<std::size_t>(stuck_joint) - 1,
+                         static_cast<std::uint64_t>(stuck_ms));
+  sim::DriveNode drive(port, faulty, dc);  // sends the boot-up heartbeat
   std::fprintf(stderr, "ffdrive-plant: node 1 on %s, %s plant at the path's first point\n",
                can_if.c_str(), rigid ? "rigid" : "Simbody");
 
@@ -208,6 +238,7 @@ int main(int argc, char** argv) {
   kv("quick_stop_ticks", s.quick_stop_ticks);
   kv("quick_stop_saturated", s.quick_stop_saturated);
   kv("slew_limited", s.slew_limited);
+  kv("brake_engagements", s.brake_engagements);
   kv("port_buffer_full", port.stats().buffer_full);
   kv("port_error_frames", port.stats().error_frames);
   kv("port_network_down", port.stats().network_down);

@@ -7,7 +7,7 @@ if(FFDRIVE_SANITIZE)
   return()
 endif()
 
-foreach(scenario lockstep client realtime ifdown ident errframes)
+foreach(scenario lockstep client realtime ifdown ident errframes stuck blocked)
   set(name ${FFDRIVE_TEST_PREFIX}hil.can_${scenario})
   add_test(NAME ${name}
            COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/hil_test.sh ${scenario}
@@ -17,26 +17,41 @@ foreach(scenario lockstep client realtime ifdown ident errframes)
 endforeach()
 
 # Fault injection over vcan (docs/reliability.md): the real-time scenario with ffdrive-canfault
-# between the firmware (vcan0) and the plant (vcan1): 5 % of the plant's frames lost, 2-frame
-# bursts every 500, 1 in 10 delayed 3 ms, 2 % duplicated. fault_bin/ holds the programs, with
-# fault_plant.sh standing in for ffdrive-plant.
-set(_fault_bin ${CMAKE_CURRENT_BINARY_DIR}/fault_bin)
-file(MAKE_DIRECTORY ${_fault_bin})
-file(WRITE ${_fault_bin}/canfault.args
-     "--loss 0.05 --burst-every 500 --burst-len 2 --delay-ms 3 --delay-p 0.1 --dup 0.02 --seed 7\n")
-add_custom_target(
-  hil_fault_bin ALL
-  COMMAND ${CMAKE_COMMAND} -E create_symlink $<TARGET_FILE:ffdrive-fw> ${_fault_bin}/ffdrive-fw
-  COMMAND ${CMAKE_COMMAND} -E create_symlink $<TARGET_FILE:ffdrive-plant>
-          ${_fault_bin}/ffdrive-plant.real
-  COMMAND ${CMAKE_COMMAND} -E create_symlink $<TARGET_FILE:ffdrive-canfault>
-          ${_fault_bin}/ffdrive-canfault
-  COMMAND ${CMAKE_COMMAND} -E create_symlink ${CMAKE_CURRENT_SOURCE_DIR}/fault_plant.sh
-          ${_fault_bin}/ffdrive-plant
-  DEPENDS ffdrive-fw ffdrive-plant ffdrive-canfault
-  VERBATIM)
-add_test(NAME ${FFDRIVE_TEST_PREFIX}hil.can_fault
-         COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/fault_hil.sh ${_fault_bin}
-                 ${CMAKE_CURRENT_BINARY_DIR}/fault)
-set_tests_properties(${FFDRIVE_TEST_PREFIX}hil.can_fault PROPERTIES LABELS hil TIMEOUT 300
-                     SKIP_RETURN_CODE 77 RESOURCE_LOCK ffdrive_hil_uml)
+# between the firmware (vcan0) and the plant (vcan1), faults on the plant's frames. One test per
+# setting, a sweep over the issue's ranges:
+#   fault          5 % lost, 2-frame bursts every 500, 1 in 10 delayed 3 ms, 2 % duplicated
+#   fault_loss20   20 % lost
+#   fault_burst50  50-frame bursts every 3000 (longer than the watchdog: it must latch)
+#   fault_late5    30 % delayed 5 ms, 10 % reordered, 5 % duplicated
+# Each gets its own folder of links (fault_bin_<name>/: the programs, fault_plant.sh standing in
+# for ffdrive-plant, canfault.args) and names the injector counters that must be > 0.
+function(ffdrive_hil_fault name args counters)
+  set(bin ${CMAKE_CURRENT_BINARY_DIR}/fault_bin_${name})
+  file(MAKE_DIRECTORY ${bin})
+  file(WRITE ${bin}/canfault.args "${args}\n")
+  add_custom_target(
+    hil_fault_bin_${name} ALL
+    COMMAND ${CMAKE_COMMAND} -E create_symlink $<TARGET_FILE:ffdrive-fw> ${bin}/ffdrive-fw
+    COMMAND ${CMAKE_COMMAND} -E create_symlink $<TARGET_FILE:ffdrive-plant>
+            ${bin}/ffdrive-plant.real
+    COMMAND ${CMAKE_COMMAND} -E create_symlink $<TARGET_FILE:ffdrive-canfault>
+            ${bin}/ffdrive-canfault
+    COMMAND ${CMAKE_COMMAND} -E create_symlink ${CMAKE_CURRENT_SOURCE_DIR}/fault_plant.sh
+            ${bin}/ffdrive-plant
+    DEPENDS ffdrive-fw ffdrive-plant ffdrive-canfault
+    VERBATIM)
+  set(test ${FFDRIVE_TEST_PREFIX}hil.can_${name})
+  add_test(NAME ${test} COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/fault_hil.sh ${bin}
+                                ${CMAKE_CURRENT_BINARY_DIR}/${name} ${counters})
+  set_tests_properties(${test} PROPERTIES LABELS hil TIMEOUT 300 SKIP_RETURN_CODE 77
+                                          RESOURCE_LOCK ffdrive_hil_uml)
+endfunction()
+
+ffdrive_hil_fault(
+  fault "--loss 0.05 --burst-every 500 --burst-len 2 --delay-ms 3 --delay-p 0.1 --dup 0.02 --seed 7"
+  "lost burst_lost delayed duplicated forwarded_plant_to_fw")
+ffdrive_hil_fault(fault_loss20 "--loss 0.2 --seed 8" "lost forwarded_plant_to_fw")
+ffdrive_hil_fault(fault_burst50 "--burst-every 3000 --burst-len 50 --seed 9"
+                  "burst_lost forwarded_plant_to_fw")
+ffdrive_hil_fault(fault_late5 "--delay-ms 5 --delay-p 0.3 --reorder 0.1 --dup 0.05 --seed 10"
+                  "delayed reordered duplicated forwarded_plant_to_fw")

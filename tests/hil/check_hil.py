@@ -22,6 +22,12 @@ errframes the lockstep run (hold 6 s after the path) while tests/hil/errframes_i
           capture, warned in their statusword exactly while not error-active; the path
           completed without a fault, and the tick log and metrics are byte-identical to the
           in-process run (error frames do not change control).
+stuck     lockstep gate run, the plant's J1 encoder stuck from millisecond 700 (J1 at 6.9 rad/s):
+          kEncoderInvalid latched within 2 ticks (and first), category 0: the drive commanded
+          off (disable voltage) from that tick on, its brakes closed; torque within limits.
+blocked   lockstep gate run with link 2 blocked (Simbody): kFollowingError latched, the
+          blocked link did not move, the other joints swung less than the 0.2 rad error bound
+          and, settled, were held within 0.01 rad; commands within their limits.
 realtime  at least 10 s of 1 ms ticks; deadline misses reported (report and status frames);
           out of fault when the longest run without feedback stayed within the watchdog's
           tolerance, otherwise a latched watchdog fault (the safe reaction); torque commands
@@ -239,6 +245,62 @@ def check_errframes(lines):
               (1e3 * max(latencies), 1e3 * sum(latencies) / len(latencies), len(latencies)))
 
 
+def rows_file(name):
+    """The exact per-tick rows (sim::write_rows_exact): ints, then C99 hex floats."""
+    rows = []
+    with open(os.path.join(out, name)) as f:
+        for line in f:
+            if line.startswith("#"):
+                continue
+            t = line.split()
+            rows.append(t)
+    return rows
+
+
+def check_plant_fault(ticks):
+    fw_rows = rows_file("fw_rows.txt")
+    check("one row per tick", len(fw_rows) == ticks, len(fw_rows))
+    faults = [int(r[1]) for r in fw_rows]
+    first = next((k for k, f in enumerate(faults) if f != 0), None)
+    check("a fault latched", first is not None)
+    if first is None:
+        return
+    print("first fault 0x%x at tick %d" % (faults[first], first))
+    if scenario == "stuck":
+        stuck_ms = 700
+        check("kEncoderInvalid first, alone", faults[first] == 0x1, hex(faults[first]))
+        check("flagged within 2 ticks of the first repeated reading",
+              stuck_ms <= first <= stuck_ms + 2, first - stuck_ms)
+        import re
+        after = []  # controlwords of the commands from the latch tick on (seq = tick)
+        for l in decode():
+            m = re.search(r" drive command seq=(\d+) .*controlword=(0x[0-9A-F]{4})", l)
+            if m and int(m.group(1)) >= first:
+                after.append(m.group(2))
+        check("category 0: every command from the latch on is disable voltage (0x0000)",
+              len(after) > 0 and set(after) == {"0x0000"}, sorted(set(after)))
+        plant = report("plant_report.txt")
+        check("the drive's holding brakes closed", int(plant["brake_engagements"]) == 1,
+              plant["brake_engagements"])
+    else:
+        check("kFollowingError latched", (faults[first] & 0x4) != 0, hex(faults[first]))
+        plant_rows = rows_file("plant_rows.txt")
+        # plant half: saturation mask, time, q_link_true[6], ...
+        q = [[float.fromhex(x) for x in r[2:8]] for r in plant_rows]
+        j2 = max(abs(v[1] - q[0][1]) for v in q)
+        check("the blocked link 2 did not move", j2 <= 1e-9, j2)
+        # Link 2 stops dead while J3 and J5 swing at up to 3 rad/s: the category-1 hold takes
+        # the shock (the other links swing out and back, up to 0.073 rad here) — never
+        # further than the 0.2 rad following-error bound that latched the fault — and once
+        # settled (100 ticks) holds each joint within 0.01 rad (reliability.md).
+        settle = first + 100
+        for j in (0, 2, 3, 4, 5):
+            swing = max(abs(q[k][j] - q[first][j]) for k in range(first, len(q)))
+            held = max(abs(q[k][j] - q[settle][j]) for k in range(settle, len(q)))
+            check("J%d: swing after the latch <= 0.2 rad, then held within 0.01 rad" % (j + 1),
+                  swing <= 0.2 and held <= 0.01, "swing %.4f, held within %.2e" % (swing, held))
+
+
 if scenario == "ident":
     check_ident()
     print("%d failed" % len(failures))
@@ -363,6 +425,8 @@ elif scenario == "ifdown":
     lines = decode()
     check("capture after the re-creation holds traffic", count(lines, " SYNC counter=") > 1000,
           count(lines, " SYNC counter="))
+elif scenario in ("stuck", "blocked"):
+    check_plant_fault(ticks)
 else:
     check("known scenario", False, scenario)
 

@@ -3,10 +3,12 @@
 # check_hil.py: torque finite and within limits; no fault if the longest feedback gap stayed
 # within the watchdog's tolerance, the watchdog latched otherwise) with ffdrive-canfault losing,
 # delaying and duplicating the plant's frames on their way to the firmware (fault_plant.sh).
-# Then checks that the faults were injected. Usage: fault_hil.sh FAULT_BIN_DIR OUT_DIR
+# Then checks that the faults were injected: each injector counter named must be > 0.
+# Usage: fault_hil.sh FAULT_BIN_DIR OUT_DIR "COUNTER ..."
 set -u
 bin=$1
 out=$2
+counters=${3:-lost burst_lost delayed duplicated forwarded_plant_to_fw}
 here=$(cd "$(dirname "$0")" && pwd)
 sh "$here/hil_test.sh" realtime "$bin" "$out"
 rc=$?
@@ -18,7 +20,7 @@ if [ ! -f "$report" ]; then
 fi
 echo "injector: $(tr '\n' ' ' < "$report")"
 get() { sed -n "s/^$1=//p" "$report"; }
-for k in lost burst_lost delayed duplicated forwarded_plant_to_fw; do
+for k in $counters; do
   if [ "$(get $k)" -gt 0 ] 2>/dev/null; then
     echo "PASS injector $k > 0"
   else
