@@ -10,7 +10,9 @@
 // one the drive removes torque (a latched drive fault, cleared by controlword 0x0080). The
 // plant's time is the SYNC count. Until the first "enable operation" the drive's holding
 // brakes hold the arm (the plant keeps the holding torque of its reset); afterwards a drive
-// that is not enabled gives zero torque.
+// that is not enabled closes its holding brakes (DriveTuning::brake_engage_ms; on "shutdown"
+// it holds its torque until they are closed) and gives zero torque. "Quick stop" (0x0002)
+// makes it hold each axis on its own motor encoder (docs/protocol.md).
 
 #include <array>
 #include <cstdint>
