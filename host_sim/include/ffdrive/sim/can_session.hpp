@@ -269,7 +269,6 @@ class FirmwareSession {
   control::Controller<S>& controller() { return ctrl_; }
   const control::Controller<S>& controller() const { return ctrl_; }
   std::uint16_t statusword() const { return make_statusword(); }
-  bool quick_stop_requested() const { return quick_stop_; }
 
  private:
   static control::ControllerConfig<S> make_controller_config(const robot::Description& desc,
@@ -345,7 +344,7 @@ class FirmwareSession {
     // Blind (feedback lost, watchdog latched) during the category-1 hold: the firmware cannot
     // brake an arm it cannot see, the drive can — quick stop on its own encoders, with the
     // hold's feedforward (gravity) as its torque offset. Kept until the fault is cleared or
-    // the hold ends in torque off (then the firmware's ramp to zero applies again).
+    // the hold ends in torque off (then shutdown: the drive's brakes take the arm).
     const bool fault_hold = st.state == control::State::kFault && !st.fault_torque_off;
     if (!fault_hold)
       quick_stop_ = false;
