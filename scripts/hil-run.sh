@@ -37,6 +37,7 @@ HIL_TESTS=$(cd "$here/../tests/hil" && pwd)
 HIL_PLANT_ARGS="${HIL_PLANT_ARGS:-}"
 HIL_RT_PLANT="${HIL_RT_PLANT:-rigid}"
 HIL_FW_ARGS="${HIL_FW_ARGS:-}"
+HIL_ERRFRAMES_AFTER_STOP_S=6
 EOT
 
 # A kernel with vcan: run here (needs root for ip link).

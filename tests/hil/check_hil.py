@@ -330,8 +330,17 @@ check("torque commands finite and within limits",
       "peak %s limit %s" % (peaks, limits))
 
 # tests/hil/errframes_inject.sh: what it sends, by class (SocketCanStats counters), and what
-# the nodes must make of it. The hold after the path is scripts/hil-inner.sh's --after-stop-s.
-ERRFRAMES_AFTER_STOP_S = "6"
+# the nodes must make of it. The hold after the path: HIL_ERRFRAMES_AFTER_STOP_S, written by
+# scripts/hil-run.sh into OUT_DIR/hil.env for the run inside UML (one value for both sides).
+def hil_env(key):
+    with open(os.path.join(out, "hil.env")) as f:
+        for line in f:
+            if line.startswith(key + "="):
+                return line.rstrip("\n").split("=", 1)[1].strip('"')
+    raise KeyError(key + " not in hil.env")
+
+
+ERRFRAMES_AFTER_STOP_S = hil_env("HIL_ERRFRAMES_AFTER_STOP_S") if scenario == "errframes" else ""
 INJECTED_BY_CLASS = {"controller": 4, "protocol": 3, "bus_off": 1, "restarted": 1}
 OTHER_CLASSES = ("tx_timeout", "lost_arbitration", "transceiver", "ack", "bus_error", "other")
 STATES_ENTERED = {"error_warning": 2, "error_passive": 1, "bus_off": 1, "error_active": 2}
