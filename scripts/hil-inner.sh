@@ -105,8 +105,8 @@ case "$HIL_SCENARIO" in
     # The lockstep gate run while real CAN error frames (cansend, CAN_ERR_FLAG in the id, 8
     # data bytes) go out on the interface: af_can delivers them to every socket with an error
     # filter, i.e. to both programs. The hold after the path is HIL_ERRFRAMES_AFTER_STOP_S, 6 s
-    # (hil-run.sh sets it; check_hil.py runs the
-    # in-process twin with the same) so the run outlasts the injection with a wide margin; the
+    # (hil-run.sh sets it; check_hil.py runs the in-process twin with the same), so the run
+    # outlasts the injection with a wide margin; the
     # injector starts on the first drive feedback and, after its last frame, waits for a SYNC:
     # proof that the firmware was still running when every error frame was on the bus.
     timeout 120 candump -n 1 "$ifname,181:7FF" > first-feedback.txt 2>&1 &
