@@ -59,7 +59,9 @@ void usage(std::FILE* f) {
       "  --deadline-us U     realtime: wait for the feedback at most U us after SYNC\n"
       "                      (default 800)\n"
       "  --seed N            --inproc: plant seed (default 1)\n"
-      "  --out DIR           results (default .): fw_rows.txt, fw_report.txt; --inproc also\n"
+      "  --out DIR           results (default .): fw_rows.txt, fw_report.txt, fw_log.txt\n"
+      "                      (one line per fault, torque off, quick stop, bus state); --inproc "
+      "also\n"
       "                      plant_rows.txt, log.csv, metrics.json\n"
       "  --quiet             no progress output\n");
 }
@@ -255,6 +257,10 @@ struct Run {
       return fail(sim::can_open_error(o.can_if, port.last_errno()));
     }
     sim::FirmwareSession<S> session(port, robot::nominal(), q_points, sc, q_points.front());
+    sim::LineFile event_log(o.out + "/fw_log.txt");
+    if (!event_log.ok())
+      return fail("cannot write " + o.out + "/fw_log.txt");
+    session.set_log(&event_log);
     // Wait for the drive (its heartbeat) so that no SYNC goes out before it listens.
     if (!sim::wait_for_drive(port, session, 60'000'000'000ull))
       return fail("no heartbeat from the drive (node 1) within 60 s: is ffdrive-plant running?");
@@ -385,6 +391,10 @@ struct Run {
     cfg.session = sc;
     cfg.use_float = o.use_float;
     cfg.plant.seed = o.seed;
+    sim::LineFile event_log(o.out + "/fw_log.txt");
+    if (!event_log.ok())
+      return fail("cannot write " + o.out + "/fw_log.txt");
+    cfg.log = &event_log;
     const sim::BusRunResult r = sim::run_over_memory_bus(q_points, cfg);
     if (!sim::write_rows_exact(o.out + "/fw_rows.txt", r.controller_rows,
                                sim::RowHalf::kController) ||

@@ -40,6 +40,7 @@ void run(const std::vector<JointVec<double>>& q_points, const BusRunConfig& cfg,
   if (!cfg.rigid_plant)
     sc.encoder_zero_counts = pc.encoder_zero_counts;
   auto fw = std::make_unique<FirmwareSession<S>>(*fw_port, desc, q_points, sc, q_points.front());
+  fw->set_log(cfg.log);
   LockstepCycles cycles;
 
   drive.service();  // boot-up heartbeats

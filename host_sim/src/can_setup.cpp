@@ -15,6 +15,19 @@
 
 namespace ffdrive::sim {
 
+LineFile::LineFile(const std::string& path) : file_(std::fopen(path.c_str(), "w")) {}
+LineFile::~LineFile() {
+  if (file_ != nullptr)
+    std::fclose(file_);
+}
+void LineFile::write(const char* line) {
+  if (file_ == nullptr)
+    return;
+  std::fputs(line, file_);
+  std::fputc('\n', file_);
+  std::fflush(file_);
+}
+
 bool plan_for_run(const std::string& points_file, const std::string& path_list,
                   std::vector<JointVec<double>>& q_points, std::string& error) {
   TeachPoints points;

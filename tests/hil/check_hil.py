@@ -266,6 +266,12 @@ def check_plant_fault(ticks):
     if first is None:
         return
     print("first fault 0x%x at tick %d" % (faults[first], first))
+    with open(os.path.join(out, "fw_log.txt")) as f:
+        fw_log = f.read()
+    name = {"stuck": "encoder invalid (stop category 0)",
+            "blocked": "following error (stop category 1)"}[scenario]
+    check("the firmware's event log names the fault at its tick",
+          ("tick %d: fault latched: %s" % (first, name)) in fw_log, fw_log.strip()[:300])
     if scenario == "stuck":
         stuck_ms = 700
         check("kEncoderInvalid first, alone", faults[first] == 0x1, hex(faults[first]))
@@ -376,8 +382,18 @@ if scenario in ("lockstep", "errframes"):
     check("nothing refused in the log", count(lines, "REFUSED") == 0, count(lines, "REFUSED"))
     print("sample:\n  " + "\n  ".join(l for l in lines[:400] if "drive command" in l
                                        and "0x000F" in l)[:600])
+    with open(os.path.join(out, "fw_log.txt")) as f:
+        fw_log = [l.split(": ", 1)[1] for l in f.read().splitlines()]
     if scenario == "errframes":
         check_errframes(lines)
+        # One event-log line per tick in which the bus state moved (two changes read in one
+        # tick show as the later one): it went to bus-off and ended error-active.
+        states = [l for l in fw_log if l.startswith("CAN bus state: ")]
+        check("event log: the bus states, ending error-active, nothing else",
+              "CAN bus state: bus-off" in states and states[-1] == "CAN bus state: error-active"
+              and len(states) == len(fw_log), fw_log)
+    else:
+        check("event log empty (no fault, nothing to report)", fw_log == [], fw_log)
 
 elif scenario == "client":
     with open(os.path.join(out, "client.txt")) as f:

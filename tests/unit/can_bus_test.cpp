@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <memory>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "ffdrive/can/codec.hpp"
@@ -295,6 +296,48 @@ TEST(CanSession, WatchdogFiresWhenOnlyNonMotionFramesArrive) {
   EXPECT_GE(fired_after, t_wd);
   EXPECT_LE(fired_after, t_wd + 1);  // "fault by T_wd + 1 tick"
   EXPECT_EQ(rig.fw->stats().commands, 2 * t_wd);
+}
+
+// The session's event log: one line per fault as it latches (name and stop category, the tick),
+// the quick stop handed to the drive while blind, and back when the fault is cleared.
+namespace {
+struct CaptureLog final : hal::Log {
+  std::vector<std::string> lines;
+  void write(const char* line) override { lines.emplace_back(line); }
+  int count(const std::string& text) const {
+    int n = 0;
+    for (const auto& l : lines)
+      n += l.find(text) != std::string::npos ? 1 : 0;
+    return n;
+  }
+};
+}  // namespace
+
+TEST(CanSession, EventLogHasALinePerFaultQuickStopAndClear) {
+  StillRig rig;
+  CaptureLog log;
+  rig.fw->set_log(&log);
+  for (int i = 0; i < 20; ++i)
+    ASSERT_TRUE(rig.tick());
+  EXPECT_TRUE(log.lines.empty()) << log.lines.front();
+  const std::uint32_t t_wd = rig.fw->controller().config().watchdog_ticks;
+  rig.bus.drop_id(can::kDriveFeedbackId);
+  for (std::uint32_t k = 0; k < 2 * t_wd; ++k)
+    rig.tick();
+  ASSERT_EQ(rig.fw->controller().state(), State::kFault);
+  EXPECT_EQ(log.count("fault latched: watchdog (stop category 1)"), 1);
+  EXPECT_EQ(log.count("quick stop handed to the drive"), 1);
+  // The tick of the latch is in the line: 20 fresh ticks, then T_wd + 1 without.
+  EXPECT_EQ(log.count("tick " + std::to_string(20 + t_wd) + ": fault latched: watchdog"), 1)
+      << log.lines.front();
+  rig.bus.drop_id(0xFFFFFFFFu);
+  for (int i = 0; i < 5; ++i)
+    rig.tick();
+  ASSERT_EQ(rig.fw->controller().clear_fault(), control::Refusal::kNone);
+  rig.tick();
+  EXPECT_EQ(log.count("faults cleared"), 1);
+  EXPECT_EQ(log.count("quick stop ended"), 1);
+  EXPECT_EQ(log.lines.size(), 4u);
 }
 
 // Feedback at 0.7·T_wd (13 of every 14 feedback frames lost) for 10^5 ticks: no trip. The

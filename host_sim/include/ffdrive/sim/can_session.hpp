@@ -25,6 +25,7 @@
 
 #include <array>
 #include <cstdint>
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -96,6 +97,11 @@ class FirmwareSession {
         ctrl_(make_controller_config(desc, cfg, gain_pose), model_) {
     send_heartbeat(can::kHbBootUp);
   }
+
+  // Where the session writes one line per event a field engineer looks for: each fault as it
+  // latches (name, stop category), the hold ending in torque off, the quick stop handed to the
+  // drive and back, faults cleared, the CAN bus state. nullptr: no log.
+  void set_log(hal::Log* log) { log_ = log; }
 
   // ---- The tick, in three calls ----
 
@@ -410,7 +416,29 @@ class FirmwareSession {
   }
 
   void report_faults() {
-    const std::uint32_t faults = ctrl_.status().faults;
+    const auto& st = ctrl_.status();
+    const std::uint32_t faults = st.faults;
+    const std::uint32_t latched = faults & ~reported_faults_;
+    for (std::uint32_t b = 1; b != 0u; b <<= 1) {
+      if ((latched & b) == 0u)
+        continue;
+      const auto f = static_cast<control::Fault>(b);
+      log("fault latched: %s (stop category %d), active faults 0x%03x", control::to_string(f),
+          static_cast<int>(control::stop_category(f)), static_cast<unsigned>(faults));
+    }
+    if (faults == 0u && reported_faults_ != 0u)
+      log("faults cleared (state %s)", control::to_string(st.state));
+    if (st.fault_torque_off && !logged_torque_off_)
+      log("fault reaction ends in torque off (cause persists: 0x%03x)",
+          static_cast<unsigned>(faults));
+    logged_torque_off_ = st.fault_torque_off;
+    if (quick_stop_ != logged_quick_stop_)
+      log(quick_stop_ ? "blind hold: quick stop handed to the drive (feedback missing)"
+                      : "quick stop ended: the firmware's commands apply again");
+    logged_quick_stop_ = quick_stop_;
+    if (bus_.state() != logged_bus_state_)
+      log("CAN bus state: %s", hal::to_string(bus_.state()));
+    logged_bus_state_ = bus_.state();
     if ((faults & ~reported_faults_) != 0u) {
       can::Emcy e;
       e.error_code = can::kEmcyDeviceSpecific;
@@ -614,6 +642,24 @@ class FirmwareSession {
   bool have_torque_ = false;
   can::DriveTorque torque_;
   bool quick_stop_ = false;  // the drive is asked to hold on its own (blind fault hold)
+  hal::Log* log_ = nullptr;
+  bool logged_torque_off_ = false, logged_quick_stop_ = false;
+  hal::CanBusState logged_bus_state_ = hal::CanBusState::kErrorActive;
+
+  // "tick N: <message>" into the log, if there is one (host side: never inside the tick).
+  template <typename... Args>
+  void log(const char* fmt, Args... args) {
+    if (log_ == nullptr)
+      return;
+    char msg[160];
+    if constexpr (sizeof...(Args) == 0)
+      std::snprintf(msg, sizeof msg, "%s", fmt);
+    else
+      std::snprintf(msg, sizeof msg, fmt, args...);
+    char line[192];
+    std::snprintf(line, sizeof line, "tick %u: %s", static_cast<unsigned>(tick_), msg);
+    log_->write(line);
+  }
   std::array<std::uint32_t, kNumJoints> last_raw_{};
   std::uint32_t late_run_ = 0;
   bool emcy_this_tick_ = false;
@@ -644,6 +690,7 @@ struct BusRunConfig {
   const robot::Description* description = nullptr;
   DriveNodeConfig drive;
   bool rigid_plant = false;  // tests: the rigid forward-dynamics plant instead of Simbody
+  hal::Log* log = nullptr;   // the firmware session's event log (FirmwareSession::set_log)
   int rigid_substeps = 10;   // its RK4 steps per tick
 };
 

@@ -2,6 +2,7 @@
 // Shared plumbing of the two CAN programs (host only): the plan both start from, option parsing,
 // results and the end-of-run report (key=value lines, read by the hil tests).
 
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -18,6 +19,21 @@ bool plan_for_run(const std::string& points_file, const std::string& path_list,
                   std::vector<JointVec<double>>& q_points, std::string& error);
 
 bool parse_number(const char* s, double& out);  // finite, whole string
+
+// The firmware node's event log as a text file, one line per event, flushed at once (a crash
+// keeps what was logged). A file that cannot be opened makes ok() false and writes nothing.
+class LineFile final : public hal::Log {
+ public:
+  explicit LineFile(const std::string& path);
+  ~LineFile() override;
+  LineFile(const LineFile&) = delete;
+  LineFile& operator=(const LineFile&) = delete;
+  void write(const char* line) override;
+  bool ok() const { return file_ != nullptr; }
+
+ private:
+  std::FILE* file_ = nullptr;
+};
 bool parse_method(const std::string& s, control::Method& out);
 
 // DIR/log.csv and DIR/metrics.json (method "can") from a merged log.
