@@ -455,99 +455,40 @@ TEST(CanSession, ClientCommandsGetTheirReplies) {
   EXPECT_EQ(r.state, static_cast<std::uint8_t>(State::kDisabled));
 }
 
-// The drive alone: SYNCs without commands hold the last torque, then remove it (a latched
-// drive fault, reported in the statusword) until a fault reset.
-TEST(CanDrive, CommandTimeoutRemovesTorqueUntilReset) {
-  hal::MemoryBus bus;
-  auto* master = bus.open();
-  auto* drive_port = bus.open();
-  StillPlant plant({});
-  sim::DriveNodeConfig dc;
-  dc.command_timeout_syncs = 5;
-  sim::DriveNode drive(*drive_port, plant, dc);
-  std::uint8_t counter = 0;
-  auto sync = [&]() {
-    counter = can::next_sync_counter(counter);
-    can::Frame f;
-    ASSERT_EQ(can::encode(can::Sync{counter}, f), can::Reject::kNone);
-    master->send(frame(f));
-    drive.service();
-  };
-  auto command = [&](std::int32_t target_uNm, std::uint16_t cw) {
-    can::DriveCommand c;
-    c.sync_counter = counter;
-    c.controlword = cw;
-    c.target_torque_uNm.fill(target_uNm);
-    can::Frame f;
-    ASSERT_EQ(can::encode(c, f), can::Reject::kNone);
-    master->send(frame(f));
-    drive.service();
-  };
-  sync();
-  command(250000, can::kCwEnableOperation);
-  EXPECT_DOUBLE_EQ(plant.last_torque(0), 0.25);
-  // The first SYNC closes the commanded period; the next five find no command: held.
-  for (int i = 0; i < 6; ++i) {
-    sync();
-    EXPECT_DOUBLE_EQ(plant.last_torque(0), 0.25) << i;
-  }
-  EXPECT_FALSE(drive.fault());
-  EXPECT_EQ(drive.stats().held_ticks, 5u);
-  sync();  // the sixth period without a command: torque off
-  EXPECT_TRUE(drive.fault());
-  EXPECT_DOUBLE_EQ(plant.last_torque(0), 0.0);
-  EXPECT_EQ(drive.stats().timeouts, 1u);
-  command(250000, can::kCwEnableOperation);  // still latched
-  EXPECT_DOUBLE_EQ(plant.last_torque(0), 0.0);
-  sync();
-  command(0, can::kCwFaultReset);
-  EXPECT_FALSE(drive.fault());
-  sync();
-  command(100000, can::kCwEnableOperation);
-  EXPECT_DOUBLE_EQ(plant.last_torque(0), 0.1);
-  // A command for an old SYNC is stale, a malformed one refused and counted.
-  can::DriveCommand old;
-  old.sync_counter = static_cast<std::uint8_t>(counter == 1 ? 240 : counter - 1);
-  can::Frame f;
-  ASSERT_EQ(can::encode(old, f), can::Reject::kNone);
-  master->send(frame(f));
-  f.len = 48;
-  master->send(frame(f));
-  drive.service();
-  EXPECT_EQ(drive.stats().stale_commands, 1u);
-  EXPECT_EQ(drive.stats().rejects.total, 1u);
-  EXPECT_DOUBLE_EQ(plant.last_torque(0), 0.1);
-}
+namespace {
 
-// Quick stop (controlword 0x0002): the drive holds on its own motor encoder with the offset as
-// hold torque, τ = offset + kp·(θ₀ − θ) − kd·ω, slew-limited; "enable operation" hands back.
-TEST(CanDrive, QuickStopHoldsOnTheDrivesOwnEncoder) {
+// The drive node alone on a bus, played by a master port: SYNCs and commands by hand, the
+// feedback's statusword read back.
+struct DriveBench {
   hal::MemoryBus bus;
-  auto* master = bus.open();
-  auto* drive_port = bus.open();
-  std::array<std::uint32_t, kNumJoints> raw{};
-  raw.fill(0xFFFFFFF0u);  // near the counter wrap: the hold's differences are modular
-  StillPlant plant(raw);
-  sim::DriveNodeConfig dc;
-  const robot::Description& d = robot::nominal();
-  dc.tuning = sim::commission_drive(d, (d.q_min_rad + d.q_max_rad) * 0.5);
-  sim::DriveNode drive(*drive_port, plant, dc);
+  hal::CanPort* master = bus.open();
+  hal::CanPort* drive_port = bus.open();
+  StillPlant plant;
+  sim::DriveNode drive;
   std::uint8_t counter = 0;
   std::uint16_t statusword = 0;
-  auto sync = [&]() {
+
+  DriveBench(const std::array<std::uint32_t, kNumJoints>& raw, const sim::DriveNodeConfig& dc)
+      : plant(raw), drive(*drive_port, plant, dc) {}
+
+  void send(const can::Frame& f) {
+    master->send(frame(f));
+    drive.service();
+  }
+  void sync() {
     counter = can::next_sync_counter(counter);
     can::Frame f;
     ASSERT_EQ(can::encode(can::Sync{counter}, f), can::Reject::kNone);
-    master->send(frame(f));
-    drive.service();
+    send(f);
     hal::CanFrame h;
     while (master->receive(h) == hal::CanStatus::kOk) {
       can::DriveFeedback fb;
       if (h.id == can::kDriveFeedbackId && can::decode(sim::from_hal(h), fb) == can::Reject::kNone)
         statusword = fb.statusword;
     }
-  };
-  auto command = [&](std::int32_t target_uNm, std::int32_t offset_uNm, std::uint16_t cw) {
+  }
+  // The command answering the current SYNC, every axis alike.
+  void command(std::int32_t target_uNm, std::uint16_t cw, std::int32_t offset_uNm = 0) {
     can::DriveCommand c;
     c.sync_counter = counter;
     c.controlword = cw;
@@ -555,99 +496,135 @@ TEST(CanDrive, QuickStopHoldsOnTheDrivesOwnEncoder) {
     c.torque_offset_uNm.fill(offset_uNm);
     can::Frame f;
     ASSERT_EQ(can::encode(c, f), can::Reject::kNone);
-    master->send(frame(f));
-    drive.service();
-  };
+    send(f);
+  }
+  void tick(std::uint16_t cw, std::int32_t target_uNm, std::int32_t offset_uNm = 0) {
+    sync();
+    command(target_uNm, cw, offset_uNm);
+  }
+};
+
+sim::DriveNodeConfig drive_config(std::uint32_t command_timeout_syncs = 10) {
+  sim::DriveNodeConfig dc;
+  dc.command_timeout_syncs = command_timeout_syncs;
+  const robot::Description& d = robot::nominal();
+  dc.tuning = sim::commission_drive(d, (d.q_min_rad + d.q_max_rad) * 0.5);
+  return dc;
+}
+
+}  // namespace
+
+// The drive alone: SYNCs without commands hold the last torque, then remove it (a latched
+// drive fault, reported in the statusword) until a fault reset.
+TEST(CanDrive, CommandTimeoutRemovesTorqueUntilReset) {
+  DriveBench b({}, drive_config(5));
+  b.tick(can::kCwEnableOperation, 250000);
+  EXPECT_DOUBLE_EQ(b.plant.last_torque(0), 0.25);
+  // The first SYNC closes the commanded period; the next five find no command: held.
+  for (int i = 0; i < 6; ++i) {
+    b.sync();
+    EXPECT_DOUBLE_EQ(b.plant.last_torque(0), 0.25) << i;
+  }
+  EXPECT_FALSE(b.drive.fault());
+  EXPECT_EQ(b.drive.stats().held_ticks, 5u);
+  b.sync();  // the sixth period without a command: torque off
+  EXPECT_TRUE(b.drive.fault());
+  EXPECT_DOUBLE_EQ(b.plant.last_torque(0), 0.0);
+  EXPECT_EQ(b.drive.stats().timeouts, 1u);
+  b.command(250000, can::kCwEnableOperation);  // still latched
+  EXPECT_DOUBLE_EQ(b.plant.last_torque(0), 0.0);
+  b.tick(can::kCwFaultReset, 0);
+  EXPECT_FALSE(b.drive.fault());
+  b.tick(can::kCwEnableOperation, 100000);
+  EXPECT_DOUBLE_EQ(b.plant.last_torque(0), 0.1);
+  // A command for an old SYNC is stale, a malformed one refused and counted.
+  can::DriveCommand old;
+  old.sync_counter = static_cast<std::uint8_t>(b.counter == 1 ? 240 : b.counter - 1);
+  can::Frame f;
+  ASSERT_EQ(can::encode(old, f), can::Reject::kNone);
+  b.master->send(frame(f));
+  f.len = 48;
+  b.send(f);
+  EXPECT_EQ(b.drive.stats().stale_commands, 1u);
+  EXPECT_EQ(b.drive.stats().rejects.total, 1u);
+  EXPECT_DOUBLE_EQ(b.plant.last_torque(0), 0.1);
+}
+
+// Quick stop (controlword 0x0002): the drive holds on its own motor encoder with the offset as
+// hold torque, τ = offset + kp·(θ₀ − θ) − kd·ω, slew-limited; "enable operation" hands back.
+TEST(CanDrive, QuickStopHoldsOnTheDrivesOwnEncoder) {
+  std::array<std::uint32_t, kNumJoints> raw{};
+  raw.fill(0xFFFFFFF0u);  // near the counter wrap: the hold's differences are modular
+  const sim::DriveNodeConfig dc = drive_config();
+  DriveBench b(raw, dc);
   const double offset_Nm = 0.02;
-  sync();
-  command(10000, 20000, can::kCwEnableOperation);
-  EXPECT_NEAR(plant.last_torque(0), 0.03, 1e-12);
-  sync();
-  command(500000, 20000, can::kCwQuickStop);  // the target is not applied in a quick stop
-  EXPECT_TRUE(drive.quick_stop_active());
-  EXPECT_EQ(drive.stats().quick_stops, 1u);
+  b.tick(can::kCwEnableOperation, 10000, 20000);
+  EXPECT_NEAR(b.plant.last_torque(0), 0.03, 1e-12);
+  b.tick(can::kCwQuickStop, 500000, 20000);  // the target is not applied in a quick stop
+  EXPECT_TRUE(b.drive.quick_stop_active());
+  EXPECT_EQ(b.drive.stats().quick_stops, 1u);
   for (Eigen::Index j = 0; j < 6; ++j)
-    EXPECT_NEAR(plant.last_torque(j), offset_Nm, 1e-12) << j;  // θ = θ₀, ω = 0
-  sync();
+    EXPECT_NEAR(b.plant.last_torque(j), offset_Nm, 1e-12) << j;  // θ = θ₀, ω = 0
+  b.sync();
   using namespace can::sw;
-  EXPECT_EQ(statusword & (kOperationEnabled | kQuickStopOff | kFault),
+  EXPECT_EQ(b.statusword & (kOperationEnabled | kQuickStopOff | kFault),
             kOperationEnabled);  // CiA 402 "quick stop active"
   // The arm moves 3 counts on every axis within the next millisecond (across the wrap).
   for (auto& r : raw)
     r += 3u;
-  plant.set_encoders(raw);
-  sync();  // no command for the last SYNC: the quick stop goes on (held)
+  b.plant.set_encoders(raw);
+  b.sync();  // no command for the last SYNC: the quick stop goes on (held)
   for (std::size_t j = 0; j < kNumJoints; ++j) {
     const auto i = static_cast<Eigen::Index>(j);
     const double dtheta = 3.0 * dc.tuning.rad_per_count[j];
     double expect = offset_Nm - dc.tuning.kp_Nm_per_rad[j] * dtheta -
                     dc.tuning.kd_Nms_per_rad[j] * dtheta / 1e-3;
     expect = std::max(expect, offset_Nm - dc.tuning.rate_Nm_per_ms[j] - 2e-6);
-    EXPECT_NEAR(plant.last_torque(i), expect, 1e-9) << j;
-    EXPECT_LT(plant.last_torque(i), offset_Nm) << "braking against the motion";
+    EXPECT_NEAR(b.plant.last_torque(i), expect, 1e-9) << j;
+    EXPECT_LT(b.plant.last_torque(i), offset_Nm) << "braking against the motion";
   }
-  EXPECT_EQ(drive.stats().quick_stop_ticks, 2u);  // the commanded millisecond and the held one
-  EXPECT_EQ(drive.stats().quick_stop_saturated, 0u);
+  EXPECT_EQ(b.drive.stats().quick_stop_ticks, 2u);  // the commanded millisecond and the held one
+  EXPECT_EQ(b.drive.stats().quick_stop_saturated, 0u);
   // Enable operation hands the axis back to the firmware's command.
-  command(0, 20000, can::kCwEnableOperation);
-  EXPECT_FALSE(drive.quick_stop_active());
-  sync();
-  EXPECT_EQ(statusword & (kOperationEnabled | kQuickStopOff), kOperationEnabled | kQuickStopOff);
+  b.command(0, can::kCwEnableOperation, 20000);
+  EXPECT_FALSE(b.drive.quick_stop_active());
+  b.sync();
+  EXPECT_EQ(b.statusword & (kOperationEnabled | kQuickStopOff), kOperationEnabled | kQuickStopOff);
 }
 
 // Holding brakes: "shutdown" after operation keeps the torque while the brakes close
 // (brake_engage_ms), then removes it; "disable voltage" removes it at once and the brakes close
 // after the same delay; "enable operation" opens them once the torque is back.
 TEST(CanDrive, HoldingBrakesCloseOnShutdownAndOpenOnEnable) {
-  hal::MemoryBus bus;
-  auto* master = bus.open();
-  auto* drive_port = bus.open();
-  StillPlant plant({});
-  sim::DriveNodeConfig dc;
-  sim::DriveNode drive(*drive_port, plant, dc);
-  const std::uint32_t engage_ms = dc.tuning.brake_engage_ms;
+  DriveBench b({}, drive_config());
+  const std::uint32_t engage_ms = drive_config().tuning.brake_engage_ms;
   ASSERT_GE(engage_ms, 2u);
-  std::uint8_t counter = 0;
-  auto tick = [&](std::uint16_t cw, std::int32_t target_uNm) {
-    counter = can::next_sync_counter(counter);
-    can::Frame f;
-    ASSERT_EQ(can::encode(can::Sync{counter}, f), can::Reject::kNone);
-    master->send(frame(f));
-    drive.service();
-    can::DriveCommand c;
-    c.sync_counter = counter;
-    c.controlword = cw;
-    c.target_torque_uNm.fill(target_uNm);
-    ASSERT_EQ(can::encode(c, f), can::Reject::kNone);
-    master->send(frame(f));
-    drive.service();
-  };
-  tick(can::kCwEnableOperation, 30000);
-  EXPECT_DOUBLE_EQ(plant.last_torque(1), 0.03);
-  EXPECT_EQ(plant.brake_calls, 0) << "never braked before: nothing to open";
+  b.tick(can::kCwEnableOperation, 30000);
+  EXPECT_DOUBLE_EQ(b.plant.last_torque(1), 0.03);
+  EXPECT_EQ(b.plant.brake_calls, 0) << "never braked before: nothing to open";
   for (std::uint32_t k = 1; k < engage_ms; ++k) {
-    tick(can::kCwShutdown, 0);
-    EXPECT_DOUBLE_EQ(plant.last_torque(1), 0.03) << "held while the brakes close, ms " << k;
-    EXPECT_FALSE(drive.braked());
+    b.tick(can::kCwShutdown, 0);
+    EXPECT_DOUBLE_EQ(b.plant.last_torque(1), 0.03) << "held while the brakes close, ms " << k;
+    EXPECT_FALSE(b.drive.braked());
   }
-  tick(can::kCwShutdown, 0);
-  EXPECT_TRUE(drive.braked());
-  EXPECT_TRUE(plant.brakes[0] && plant.brakes[5]);
-  EXPECT_DOUBLE_EQ(plant.last_torque(1), 0.0);
-  EXPECT_EQ(drive.stats().brake_engagements, 1u);
+  b.tick(can::kCwShutdown, 0);
+  EXPECT_TRUE(b.drive.braked());
+  EXPECT_TRUE(b.plant.brakes[0] && b.plant.brakes[5]);
+  EXPECT_DOUBLE_EQ(b.plant.last_torque(1), 0.0);
+  EXPECT_EQ(b.drive.stats().brake_engagements, 1u);
   // Enable again: the torque comes back (within one slew step here), then the brakes open.
-  tick(can::kCwEnableOperation, 30000);
-  EXPECT_DOUBLE_EQ(plant.last_torque(1), 0.03);
-  EXPECT_FALSE(drive.braked());
-  EXPECT_FALSE(plant.brakes[0]);
+  b.tick(can::kCwEnableOperation, 30000);
+  EXPECT_DOUBLE_EQ(b.plant.last_torque(1), 0.03);
+  EXPECT_FALSE(b.drive.braked());
+  EXPECT_FALSE(b.plant.brakes[0]);
   // Disable voltage (category 0): torque off at once, brakes after the same delay.
-  tick(can::kCwDisableVoltage, 0);
-  EXPECT_DOUBLE_EQ(plant.last_torque(1), 0.0);
-  EXPECT_FALSE(drive.braked());
+  b.tick(can::kCwDisableVoltage, 0);
+  EXPECT_DOUBLE_EQ(b.plant.last_torque(1), 0.0);
+  EXPECT_FALSE(b.drive.braked());
   for (std::uint32_t k = 1; k < engage_ms; ++k)
-    tick(can::kCwDisableVoltage, 0);
-  EXPECT_TRUE(drive.braked());
-  EXPECT_EQ(drive.stats().brake_engagements, 2u);
+    b.tick(can::kCwDisableVoltage, 0);
+  EXPECT_TRUE(b.drive.braked());
+  EXPECT_EQ(b.drive.stats().brake_engagements, 2u);
 }
 
 TEST(CanRows, ExactFilesRoundTripAndMerge) {
