@@ -17,30 +17,18 @@ std::uint64_t monotonic_ns();
 // port is closed.
 bool wait_readable(hal::SocketCanPort& port, std::uint64_t timeout_ns);
 
-// Waits for the drive's heartbeat (node 1) so that no SYNC goes out before it listens; other
-// frames go to the session, error frames are read past (the port counts them and the bus
-// state). False after timeout_ns without one.
+// Waits for the drive's heartbeat (node 1) so that no SYNC goes out before it listens. Every
+// frame goes through the session's own drain (error frames read past, bus state reported).
+// False after timeout_ns without one.
 template <typename S>
 bool wait_for_drive(hal::SocketCanPort& port, FirmwareSession<S>& session,
                     std::uint64_t timeout_ns) {
   const std::uint64_t end = monotonic_ns() + timeout_ns;
-  hal::CanFrame h;
-  while (monotonic_ns() < end) {
+  while (!session.drive_heard() && monotonic_ns() < end) {
     wait_readable(port, 100'000'000ull);
-    for (int errors = 0; errors < BusStateMonitor::kMaxErrorsPerRead;) {
-      const hal::CanStatus r = port.receive(h);
-      if (r == hal::CanStatus::kError) {
-        ++errors;
-        continue;
-      }
-      if (r != hal::CanStatus::kOk)
-        break;
-      if (h.id == can::heartbeat_id(can::kDriveNode))
-        return true;
-      session.handle(from_hal(h));
-    }
+    session.drain();
   }
-  return false;
+  return session.drive_heard();
 }
 
 struct LockstepStats {

@@ -240,6 +240,7 @@ class FirmwareSession {
         const can::Reject r = can::decode(f, can::kDriveNode, hb);
         if (r != can::Reject::kNone)
           return reject(f, r);
+        drive_heard_ = true;
         return;
       }
       case can::kNmtId: {
@@ -266,6 +267,7 @@ class FirmwareSession {
   void add_deadline_misses(std::uint32_t n) { stats_.deadline_misses += n; }
 
   bool done() const { return done_; }
+  bool drive_heard() const { return drive_heard_; }  // a valid heartbeat of the drive came
   bool failed() const { return !failure_.empty(); }
   const std::string& failure() const { return failure_; }
   bool completed() const { return completed_; }  // script: the trajectory ran to its end
@@ -642,6 +644,7 @@ class FirmwareSession {
   bool have_torque_ = false;
   can::DriveTorque torque_;
   bool quick_stop_ = false;  // the drive is asked to hold on its own (blind fault hold)
+  bool drive_heard_ = false;
   hal::Log* log_ = nullptr;
   bool logged_torque_off_ = false, logged_quick_stop_ = false;
   hal::CanBusState logged_bus_state_ = hal::CanBusState::kErrorActive;
