@@ -43,6 +43,20 @@ say "kernel $(uname -r), $ifname up (mtu $(cat /sys/class/net/$ifname/mtu 2>/dev
 
 fw="$HIL_BIN/ffdrive-fw"
 plant="$HIL_BIN/ffdrive-plant"
+
+# Two devices on one CPU (docs/hil.md): UML has one processor, and the firmware's real-time loop
+# runs at SCHED_FIFO 50. On the robot the drive is hardware of its own and so is a bus analyser,
+# neither waits for the firmware's CPU: here both run at SCHED_FIFO 60, above the firmware, so a
+# drive answers when real hardware would and the capture misses nothing. (At normal priority the
+# firmware, always runnable once it falls behind, starved them: 15 of 10 500 feedbacks on time.)
+# The fault forwarder is the wire between them and inherits the drive's priority.
+dev=""
+if chrt -f 60 true 2>/dev/null; then
+  dev="chrt -f 60"
+  say "drive, capture and forwarder at SCHED_FIFO 60 (firmware's real-time loop: 50)"
+else
+  say "SCHED_FIFO refused: drive and capture at normal priority"
+fi
 cd "$HIL_OUT" || finish 4
 rm -f candump-*.log can.log fw_rows.txt plant_rows.txt log.csv metrics.json fw_report.txt \
   plant_report.txt client.txt decoded.txt data_can.csv
@@ -50,13 +64,13 @@ rm -f candump-*.log can.log fw_rows.txt plant_rows.txt log.csv metrics.json fw_r
 # candump -l writes candump-<date>.log in the working directory (-D: survives a link down);
 # ",0:0,#FFFFFFFF" logs the CAN error frames too, beside every data frame; -r: a large socket
 # buffer, so a long lockstep run at full speed loses nothing in the capture.
-candump -D -r 8388608 -l "$ifname,0:0,#FFFFFFFF" >> "$log" 2>&1 &
+$dev candump -D -r 8388608 -l "$ifname,0:0,#FFFFFFFF" >> "$log" 2>&1 &
 dump=$!
 sleep 0.2
 
 case "$HIL_SCENARIO" in
   lockstep)
-    "$plant" --can "$ifname" --out . > plant.out 2> plant.err &
+    $dev "$plant" --can "$ifname" --out . > plant.out 2> plant.err &
     p=$!
     "$fw" --can "$ifname" --mode lockstep --method complete --quiet --out . > fw.out 2> fw.err
     rc=$?
@@ -65,7 +79,7 @@ case "$HIL_SCENARIO" in
   realtime)
     rt_plant=
     [ "${HIL_RT_PLANT:-rigid}" = rigid ] && rt_plant=--rigid
-    "$plant" --can "$ifname" $rt_plant ${HIL_PLANT_ARGS:-} --out . > plant.out 2> plant.err &
+    $dev "$plant" --can "$ifname" $rt_plant ${HIL_PLANT_ARGS:-} --out . > plant.out 2> plant.err &
     p=$!
     "$fw" --can "$ifname" --mode realtime --method complete --duration-s 10.5 ${HIL_FW_ARGS:-} \
       --quiet --out . \
@@ -78,7 +92,7 @@ case "$HIL_SCENARIO" in
   client)
     # Lockstep keeps the firmware out of real-time trouble while an outside client talks to
     # it; the client ends the run with an NMT stop.
-    "$plant" --can "$ifname" --out . > plant.out 2> plant.err &
+    $dev "$plant" --can "$ifname" --out . > plant.out 2> plant.err &
     p=$!
     "$fw" --can "$ifname" --mode lockstep --commands --duration-s 600 --quiet --out . \
       > fw.out 2> fw.err &
@@ -93,7 +107,7 @@ case "$HIL_SCENARIO" in
     # The identification data run over the bus (docs/identification.md): ffdrive-ident is the
     # firmware node (lockstep), ffdrive-plant the drive with its torque-actual TPDO2 mapped.
     [ -f excitation.csv ] || "$HIL_BIN/ffdrive-ident" excite --out excitation.csv > excite.out 2>&1
-    "$plant" --can "$ifname" --excitation excitation.csv --torque-actual --seed 1 --out . \
+    $dev "$plant" --can "$ifname" --excitation excitation.csv --torque-actual --seed 1 --out . \
       > plant.out 2> plant.err &
     p=$!
     "$HIL_BIN/ffdrive-ident" run --can "$ifname" --excitation excitation.csv --seed 1 --quiet \
@@ -111,7 +125,7 @@ case "$HIL_SCENARIO" in
     # proof that the firmware was still running when every error frame was on the bus.
     timeout 120 candump -n 1 "$ifname,181:7FF" > first-feedback.txt 2>&1 &
     w=$!
-    "$plant" --can "$ifname" --out . > plant.out 2> plant.err &
+    $dev "$plant" --can "$ifname" --out . > plant.out 2> plant.err &
     p=$!
     "$fw" --can "$ifname" --mode lockstep --method complete \
       --after-stop-s "$HIL_ERRFRAMES_AFTER_STOP_S" --quiet --out . \
@@ -136,7 +150,7 @@ case "$HIL_SCENARIO" in
     # then), or link 2 is blocked at its start angle. The script ends in the fault (exit 1):
     # check_hil.py judges the reaction.
     if [ "$HIL_SCENARIO" = stuck ]; then pf="--stuck-encoder 1@700"; else pf="--block-joint 2"; fi
-    "$plant" --can "$ifname" $pf --out . > plant.out 2> plant.err &
+    $dev "$plant" --can "$ifname" $pf --out . > plant.out 2> plant.err &
     p=$!
     "$fw" --can "$ifname" --mode lockstep --method complete --quiet --out . > fw.out 2> fw.err
     rc=$?
@@ -146,11 +160,15 @@ case "$HIL_SCENARIO" in
   ifdown)
     # The interface goes down, comes back, is deleted and re-created under a real-time run:
     # both programs must report it and reopen; the firmware's watchdog must latch (safe).
-    "$plant" --can "$ifname" --rigid --out . > plant.out 2> plant.err &
+    $dev "$plant" --can "$ifname" --rigid --out . > plant.out 2> plant.err &
     p=$!
     "$fw" --can "$ifname" --mode realtime --commands --duration-s 5 --quiet --out . \
       > fw.out 2> fw.err &
     f=$!
+    # The outage is an event of the world at a wall time, not of this CPU: the script that
+    # causes it runs above the firmware (SCHED_FIFO 70), else the busy real-time firmware
+    # delays it until after its run.
+    [ -n "$dev" ] && chrt -f -p 70 $$ > /dev/null
     sleep 1.5; ip link set "$ifname" down; say "link down"
     sleep 0.5; ip link set "$ifname" up; say "link up"
     sleep 0.5; ip link del dev "$ifname"; say "link deleted"
@@ -160,7 +178,7 @@ case "$HIL_SCENARIO" in
     kill -INT $dump 2>/dev/null   # candump ends with its interface; restart it
     wait $dump 2>/dev/null
     for c in candump-*.log; do [ -f "$c" ] && mv "$c" can-before.log; done
-    candump -D -l "$ifname,0:0,#FFFFFFFF" >> "$log" 2>&1 &
+    $dev candump -D -r 8388608 -l "$ifname,0:0,#FFFFFFFF" >> "$log" 2>&1 &
     dump=$!
     wait $f; rc=$?
     [ $rc -eq 1 ] && rc=0

@@ -9,6 +9,7 @@
 //                    [--delay-ms D --delay-p P] [--dup P] [--reorder P] [--seed S]
 //                    [--max-s T] [--report FILE]
 #include <poll.h>
+#include <signal.h>
 #include <time.h>
 
 #include <cerrno>
@@ -28,6 +29,8 @@ namespace {
 using ffdrive::hal::CanFrame;
 using ffdrive::hal::CanStatus;
 using ffdrive::hal::SocketCanPort;
+
+volatile sig_atomic_t g_stop = 0;
 
 double now_s() {
   timespec ts{};
@@ -156,9 +159,14 @@ int main(int argc, char** argv) {
     if (p.send(f) != CanStatus::kOk)
       ++c.send_failures;
   };
+  // SIGTERM/SIGINT end the run like --max-s: the report is still written.
+  struct sigaction sa {};
+  sa.sa_handler = [](int) { g_stop = 1; };
+  sigaction(SIGTERM, &sa, nullptr);
+  sigaction(SIGINT, &sa, nullptr);
   for (;;) {
     const double t = now_s();
-    if (t - t0 > o.max_s || (stop_at > 0.0 && t > stop_at))
+    if (g_stop != 0 || t - t0 > o.max_s || (stop_at > 0.0 && t > stop_at))
       break;
     while (!delayed.empty() && delayed.front().due_s <= t) {
       send(a, delayed.front().frame);

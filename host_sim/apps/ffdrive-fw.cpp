@@ -72,8 +72,9 @@ int fail(const std::string& msg) {
 }
 
 // Stage timers in real time: nanoseconds of the monotonic clock (the budget is 500 µs).
+// The stage timers in real time: nanoseconds without a system call (sim::fast_ns).
 struct NsCycles {
-  std::uint32_t cycle_count() { return static_cast<std::uint32_t>(sim::monotonic_ns()); }
+  std::uint32_t cycle_count() { return static_cast<std::uint32_t>(sim::fast_ns()); }
 };
 
 struct Options {
@@ -269,6 +270,8 @@ struct Run {
     double rtt_sum_us = 0.0, rtt_max_us = 0.0, period_max_us = 0.0;
     std::uint64_t rtt_n = 0, misses = 0;
     if (o.realtime) {
+      // Rows and trace of the whole run before mlockall: the loop allocates nothing.
+      session.reserve_rows(sc.max_ticks != 0u ? sc.max_ticks : 30'000u);
       rt_note = setup_realtime();
       const int tfd = timerfd_create(CLOCK_MONOTONIC, TFD_CLOEXEC);
       if (tfd < 0)
@@ -278,12 +281,13 @@ struct Run {
       its.it_value.tv_nsec = 1'000'000;
       timerfd_settime(tfd, 0, &its, nullptr);
       NsCycles cycles;
+      sim::fast_ns();  // calibrated here, before the first tick
       std::uint64_t last_wake = 0;
       while (!session.done()) {
         std::uint64_t expirations = 0;
         if (read(tfd, &expirations, sizeof expirations) != sizeof expirations)
           continue;
-        const std::uint64_t wake = sim::monotonic_ns();
+        const std::uint64_t wake = sim::fast_ns();
         if (last_wake != 0) {
           const double period_us = static_cast<double>(wake - last_wake) * 1e-3;
           if (period_us > period_max_us)
@@ -295,17 +299,17 @@ struct Run {
           session.add_deadline_misses(static_cast<std::uint32_t>(expirations - 1));
         }
         session.begin_tick();
-        const std::uint64_t sync_ns = sim::monotonic_ns();
+        const std::uint64_t sync_ns = sim::fast_ns();
         const std::uint64_t deadline = sync_ns + o.deadline_us * 1000u;
-        session.drain();
+        // Wait first, read then: the feedback cannot be there yet (saves a system call).
         while (!session.feedback_ready()) {
-          const std::uint64_t t = sim::monotonic_ns();
+          const std::uint64_t t = sim::fast_ns();
           if (t >= deadline || !sim::wait_readable(port, deadline - t))
             break;
           session.drain();
         }
         if (session.feedback_ready()) {
-          const double rtt = static_cast<double>(sim::monotonic_ns() - sync_ns) * 1e-3;
+          const double rtt = static_cast<double>(sim::fast_ns() - sync_ns) * 1e-3;
           rtt_sum_us += rtt;
           rtt_max_us = rtt > rtt_max_us ? rtt : rtt_max_us;
           ++rtt_n;
@@ -326,12 +330,14 @@ struct Run {
       rtt_max_us = ls.rtt_max_us;
       rtt_n = ls.ticks;
     }
-    session.send_stop();
+    const bool stop_sent = sim::stop_until_sent(port, session, 2'000'000'000ull);
     if (!o.quiet)
       std::fprintf(stderr, "\n");
     std::string err;
     if (!sim::write_rows_exact(o.out + "/fw_rows.txt", session.rows(), sim::RowHalf::kController))
       return fail("cannot write " + o.out + "/fw_rows.txt");
+    if (!write_trace(o.out + "/fw_ticks.txt", session.trace()))
+      return fail("cannot write " + o.out + "/fw_ticks.txt");
     const std::string report = sim::session_report(
         session.stats(), session.controller().status().state, session.controller().status().faults,
         session.completed(), session.failure(), o.realtime ? "realtime" : "lockstep", rt_note,
@@ -341,6 +347,8 @@ struct Run {
     std::fputs(full.c_str(), stdout);
     if (!sim::write_text(o.out + "/fw_report.txt", full))
       return fail("cannot write " + o.out + "/fw_report.txt");
+    if (!stop_sent)
+      return fail("the NMT stop that ends the run did not go out within 2 s (port refused it)");
     return session.failed() ? 1 : 0;
   }
 
@@ -365,6 +373,22 @@ struct Run {
       limit += buf;
     }
     return r + peak + "\n" + limit + "\n";
+  }
+
+  // One line per tick: what the firmware decided about the feedback (the hil checks judge each
+  // reaction to a gap from it, docs/hil.md).
+  static bool write_trace(const std::string& path, const std::vector<sim::TickTrace>& trace) {
+    std::FILE* f = std::fopen(path.c_str(), "w");
+    if (f == nullptr)
+      return false;
+    std::fprintf(f, "tick fresh stale_ticks state faults controlword\n");
+    for (std::size_t k = 0; k < trace.size(); ++k) {
+      const sim::TickTrace& t = trace[k];
+      std::fprintf(f, "%zu %d %u %u 0x%03x 0x%04x\n", k, t.feedback_fresh ? 1 : 0,
+                   static_cast<unsigned>(t.stale_ticks), static_cast<unsigned>(t.state),
+                   static_cast<unsigned>(t.faults), static_cast<unsigned>(t.controlword));
+    }
+    return std::fclose(f) == 0;
   }
 
   static std::string setup_realtime() {

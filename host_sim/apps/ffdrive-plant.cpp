@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "ffdrive/hal/socketcan.hpp"
+#include "ffdrive/sim/can_lockstep.hpp"
 #include "ffdrive/sim/can_nodes.hpp"
 #include "ffdrive/sim/can_setup.hpp"
 #include "ffdrive/sim/fault_bus.hpp"
@@ -53,10 +54,9 @@ int fail(const std::string& msg) {
   return 2;
 }
 
+// Without a system call per loop (46 us each inside UML): sim::fast_ns.
 double now_s() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+  return 1e-9 * static_cast<double>(sim::fast_ns());
 }
 
 }  // namespace
@@ -186,6 +186,9 @@ int main(int argc, char** argv) {
     faulty.stick_encoder(static_cast<std::size_t>(stuck_joint) - 1,
                          static_cast<std::uint64_t>(stuck_ms));
   sim::DriveNode drive(port, faulty, dc);  // sends the boot-up heartbeat
+  // The rows of a 30 s run before the first SYNC: the drive's loop never copies its log while
+  // the firmware waits for it (longer runs still work, with one reallocation per doubling).
+  drive.reserve_rows(30'000);
   std::fprintf(stderr, "ffdrive-plant: node 1 on %s, %s plant at the path's first point\n",
                can_if.c_str(), rigid ? "rigid" : "Simbody");
 

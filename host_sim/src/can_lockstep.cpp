@@ -3,6 +3,10 @@
 
 #include <poll.h>
 #include <time.h>
+#if defined(__x86_64__) || defined(__i386__)
+#include <x86intrin.h>
+#define FFDRIVE_HAVE_TSC 1
+#endif
 
 namespace ffdrive::sim {
 
@@ -11,6 +15,47 @@ std::uint64_t monotonic_ns() {
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return static_cast<std::uint64_t>(ts.tv_sec) * 1'000'000'000ull +
          static_cast<std::uint64_t>(ts.tv_nsec);
+}
+
+namespace {
+
+struct TscScale {
+  bool ok = false;
+  std::uint64_t base_ns = 0, base_tsc = 0;
+  double ns_per_tick = 0.0;
+};
+
+// 50 ms against CLOCK_MONOTONIC: the two reads' cost (46 us each inside UML) is 0.1 % of it.
+TscScale calibrate() {
+  TscScale s;
+#ifdef FFDRIVE_HAVE_TSC
+  const std::uint64_t t0 = monotonic_ns(), c0 = __rdtsc();
+  timespec nap{0, 50'000'000};
+  nanosleep(&nap, nullptr);
+  const std::uint64_t t1 = monotonic_ns(), c1 = __rdtsc();
+  if (c1 > c0 && t1 > t0) {
+    s.ok = true;
+    s.base_ns = t1;
+    s.base_tsc = c1;
+    s.ns_per_tick = static_cast<double>(t1 - t0) / static_cast<double>(c1 - c0);
+  }
+#endif
+  return s;
+}
+
+}  // namespace
+
+std::uint64_t fast_ns() {
+  static const TscScale s = calibrate();
+#ifdef FFDRIVE_HAVE_TSC
+  if (s.ok) {
+    const std::uint64_t c = __rdtsc();
+    return c <= s.base_tsc ? s.base_ns
+                           : s.base_ns + static_cast<std::uint64_t>(
+                                             static_cast<double>(c - s.base_tsc) * s.ns_per_tick);
+  }
+#endif
+  return monotonic_ns();
 }
 
 bool wait_readable(hal::SocketCanPort& port, std::uint64_t timeout_ns) {

@@ -38,15 +38,17 @@ IdentData run_points_over_can(const std::string& ifname,
 
   LockstepStats ls;
   std::string err;
-  const bool ran =
+  bool ran =
       run_lockstep(port, session, 5'000'000'000ull, ls, err, [&](const FirmwareSession<double>& s) {
         if (opt.progress && s.tick() % 1000u == 0u)
           std::fprintf(stderr, "\r  tick %u", s.tick());
       });
   if (opt.progress)
     std::fprintf(stderr, "\n");
-  if (ran)
-    session.send_stop();
+  if (ran && !stop_until_sent(port, session, 2'000'000'000ull)) {
+    ran = false;
+    err = "the NMT stop that ends the run did not go out within 2 s (port refused it)";
+  }
   const SessionStats& st = session.stats();
   if (report != nullptr) {
     report->ticks = st.ticks;

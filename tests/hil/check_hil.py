@@ -28,10 +28,15 @@ stuck     lockstep gate run, the plant's J1 encoder stuck from millisecond 700 (
 blocked   lockstep gate run with link 2 blocked (Simbody): kFollowingError latched, the
           blocked link did not move, the other joints swung less than the 0.2 rad error bound
           and, settled, were held within 0.01 rad; commands within their limits.
-realtime  at least 10 s of 1 ms ticks; deadline misses reported (report and status frames);
-          out of fault when the longest run without feedback stayed within the watchdog's
-          tolerance, otherwise a latched watchdog fault (the safe reaction); torque commands
-          finite and inside their limits throughout.
+realtime  10.5 s of 1 ms timer ticks, judged on what the code guarantees whatever the scheduler
+          did (fw_ticks.txt, one line per tick): the run completes; the controller's count of
+          ticks without fresh feedback equals the gaps the session saw; kWatchdog latches at
+          exactly the tick a gap first exceeds the watchdog's tolerance (T_wd + 1) and never
+          before, no other fault ever; no torque commanded (controlword other than enable
+          operation) on a tick beyond T_wd without feedback; once latched, the fault and its
+          hold (quick stop, or shutdown once it ran out) stay to the end; no gap beyond T_wd:
+          the path completes without a fault; torque commands finite and inside their limits.
+          Timing quality (deadline misses, late feedback, SYNCs heard) is reported, not judged.
 """
 import os
 import subprocess
@@ -87,6 +92,53 @@ def run_tool(args, name):
     p = subprocess.run(args, capture_output=True, text=True)
     check(name, p.returncode == 0, (p.stdout + p.stderr).strip()[-400:] if p.returncode else "")
     return p
+
+
+WATCHDOG = 0x80
+STATE_FAULT = 5
+CW_ENABLE_OPERATION, CW_QUICK_STOP, CW_SHUTDOWN = 0x000F, 0x0002, 0x0006
+
+
+def check_gap_reactions(tolerance):
+    """The documented reaction to every feedback gap of a real-time run, tick by tick
+    (fw_ticks.txt). Returns the tick the watchdog latched at (None: it did not)."""
+    with open(os.path.join(out, "fw_ticks.txt")) as f:
+        head = f.readline().split()
+        rows = [dict(zip(head, l.split())) for l in f if l.strip()]
+    gap, read_once, expect_latch, latched_at = 0, False, None, None
+    wrong_count, early, other, torque_blind, left_hold = [], [], [], [], []
+    for k, r in enumerate(rows):
+        fresh = r["fresh"] == "1"
+        read_once = read_once or fresh
+        gap = 0 if fresh else (gap + 1 if read_once else 0)
+        faults, cw, state = int(r["faults"], 16), int(r["controlword"], 16), int(r["state"])
+        if int(r["stale_ticks"]) != gap:
+            wrong_count.append(k)
+        if gap > tolerance and expect_latch is None:
+            expect_latch = k
+        if faults & WATCHDOG and latched_at is None:
+            latched_at = k
+        if faults & ~WATCHDOG:
+            other.append((k, hex(faults)))
+        if gap > tolerance and cw == CW_ENABLE_OPERATION:
+            torque_blind.append(k)
+        if latched_at is not None and (state != STATE_FAULT or not faults & WATCHDOG or
+                                       cw not in (CW_QUICK_STOP, CW_SHUTDOWN)):
+            left_hold.append((k, state, hex(faults), hex(cw)))
+    longest = max((int(r["stale_ticks"]) for r in rows), default=0)
+    print("gap reactions: %d ticks, longest gap %d ticks (tolerance %d), gap beyond it first at "
+          "tick %s, watchdog latched at tick %s" % (len(rows), longest, tolerance, expect_latch,
+                                                    latched_at))
+    check("one trace line per tick", len(rows) == ticks, "%d of %d" % (len(rows), ticks))
+    check("the controller counted every gap the session saw", not wrong_count,
+          "ticks %s" % wrong_count[:5])
+    check("watchdog latched exactly at the tick a gap first exceeded T_wd (T_wd + 1), never before",
+          latched_at == expect_latch, "expected %s, latched %s" % (expect_latch, latched_at))
+    check("no fault but the watchdog", not other, other[:5])
+    check("no torque commanded beyond T_wd without feedback", not torque_blind, torque_blind[:5])
+    check("once latched: fault state and its hold (quick stop, then shutdown) to the end",
+          not left_hold, left_hold[:5])
+    return latched_at
 
 
 def check_ident():
@@ -320,12 +372,11 @@ print("firmware: " + ", ".join("%s=%s" % (k, rep[k]) for k in (
     "rtt_mean_us", "rtt_max_us", "rejected", "port_error_frames", "bus_transitions",
     "final_state", "faults")))
 if scenario in ("realtime", "ifdown"):
-    # Real time on shared cores: a SYNC may be lost on the way (a starved socket), and none
-    # pass while the interface is down or gone; counted.
-    share = 0.95 if scenario == "realtime" else 0.6
-    check("plant saw the SYNCs (>= %d %%)" % (share * 100),
-          share * ticks <= int(plant["syncs"]) <= ticks,
-          "%s of %d, %s gaps" % (plant["syncs"], ticks, plant["sync_gaps"]))
+    # Real time on one UML CPU: timing quality is reported, not judged (docs/hil.md).
+    print("timing: plant heard %s of %d SYNCs (%s gaps); feedback on time %s, late %s; "
+          "deadline misses %s; longest period %s us" % (
+              plant["syncs"], ticks, plant["sync_gaps"], rep["feedback_on_time"],
+              rep["feedback_late"], rep["deadline_misses"], rep.get("period_max_us", "?")))
 else:
     check("plant answered every SYNC", int(plant["syncs"]) == ticks, plant["syncs"])
 
@@ -422,15 +473,12 @@ elif scenario == "realtime":
     check("status frames report the deadline-miss count",
           len(status) >= ticks // 20 and all("deadline_misses=" in l for l in status),
           len(status))
-    faults = int(rep["faults"], 16)
-    if late <= tolerance:
-        check("misses within the watchdog's tolerance: no fault, path completed",
-              faults == 0 and rep["final_state"] != "fault" and rep["completed"] == "1",
-              "%s %s" % (rep["final_state"], rep["faults"]))
-    else:
-        check("feedback gap beyond the watchdog's tolerance: watchdog fault latched",
-              rep["final_state"] == "fault" and (faults & 0x80) != 0,
-              "%s %s" % (rep["final_state"], rep["faults"]))
+    check("the run completed its 10.5 s", ticks == 10500, ticks)
+    latched_at = check_gap_reactions(tolerance)
+    if latched_at is None:
+        check("no gap beyond the watchdog's tolerance: no fault, path completed",
+              rep["faults"] == "0x0" and rep["final_state"] != "fault" and
+              rep["completed"] == "1", "%s %s" % (rep["final_state"], rep["faults"]))
 elif scenario == "ifdown":
     fwp = {k: int(rep[k]) for k in ("port_network_down", "port_gone", "port_reopens")}
     print("firmware port:", fwp, "plant port:",
@@ -441,12 +489,12 @@ elif scenario == "ifdown":
           fwp["port_gone"] >= 1 and fwp["port_reopens"] >= 1)
     check("plant saw the interface gone and reopened it",
           int(plant["port_gone"]) >= 1 and int(plant["port_reopens"]) >= 1)
-    check("feedback resumed after the reopen", int(rep["feedback_on_time"]) > int(plant["syncs"]) // 2
-          and int(plant["syncs"]) > 3500, "%s on time, plant saw %s SYNCs" %
-          (rep["feedback_on_time"], plant["syncs"]))
-    check("the outage latched the watchdog (safe), nothing else unsafe",
-          int(rep["max_late_run"]) > int(rep["watchdog_ticks"]) and
-          (int(rep["faults"], 16) & 0x80) != 0, rep["faults"])
+    latched_at = check_gap_reactions(int(rep["watchdog_ticks"]))
+    check("the outage latched the watchdog (safe)", latched_at is not None, rep["faults"])
+    with open(os.path.join(out, "fw_ticks.txt")) as f:
+        fresh_end = sum(1 for l in f.read().splitlines()[1:][-1000:] if l.split()[1] == "1")
+    check("feedback resumed after the reopen (fresh feedback in the last 1000 ticks)",
+          fresh_end > 0, "%d of the last 1000 ticks fresh" % fresh_end)
     lines = decode()
     check("capture after the re-creation holds traffic", count(lines, " SYNC counter=") > 1000,
           count(lines, " SYNC counter="))

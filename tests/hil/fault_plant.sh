@@ -25,7 +25,10 @@ c=$!
 sleep 0.2
 "$here/ffdrive-plant.real" "$@"
 rc=$?
-sleep 0.5
+# The forwarder ends 0.2 s after it forwarded the NMT stop and writes its report; give it 5 s,
+# then SIGTERM (it still writes the report).
+n=0
+while kill -0 "$c" 2>/dev/null && [ $n -lt 50 ]; do sleep 0.1; n=$((n + 1)); done
 kill "$c" 2>/dev/null
 wait "$c" 2>/dev/null
 cat canfault_report.txt 2>/dev/null >&2

@@ -256,6 +256,8 @@ class DriveNode {
   const DriveNodeStats& stats() const { return stats_; }
   hal::CanBusState bus_state() const { return bus_.state(); }
   const Log& rows() const { return rows_; }
+  // Room for n rows before the run: no reallocation (a copy of megabytes) inside a real-time run.
+  void reserve_rows(std::size_t n) { rows_.reserve(n); }
 
  private:
   void on_sync(const can::Sync& s);

@@ -61,6 +61,16 @@ struct SessionConfig {
   bool expect_torque_actual = false;
 };
 
+// What the tick decided about the feedback and the drive, one record per tick: the hil checks
+// judge every reaction to a feedback gap from it (docs/hil.md), whatever the scheduler did.
+struct TickTrace {
+  bool feedback_fresh = false;    // the feedback of this tick's SYNC was there
+  std::uint32_t stale_ticks = 0;  // the controller's count of ticks without fresh feedback
+  std::uint8_t state = 0;         // control::State after the tick
+  std::uint32_t faults = 0;       // latched fault bits after the tick
+  std::uint16_t controlword = 0;  // sent to the drive with this tick's command
+};
+
 struct SessionStats {
   std::uint32_t ticks = 0;
   std::uint32_t feedback_on_time = 0;
@@ -171,8 +181,13 @@ class FirmwareSession {
     const control::TickOutput<S>& out = ctrl_.tick(in, clock);
     send_command(out);
     report_faults();
-    if (cfg_.record_rows)
+    if (cfg_.record_rows) {
       record_row();
+      const auto& st = ctrl_.status();
+      trace_.push_back(TickTrace{have_feedback_, st.stale_ticks,
+                                 static_cast<std::uint8_t>(st.state), st.faults,
+                                 last_controlword_});
+    }
     ++tick_;
     ++stats_.ticks;
     if (cfg_.status_period_ticks != 0u && tick_ % cfg_.status_period_ticks == 0u)
@@ -184,11 +199,16 @@ class FirmwareSession {
       done_ = true;
   }
 
-  // Tells every node the run is over (NMT stop): the plant program ends on it.
-  void send_stop() {
+  // Tells every node the run is over (NMT stop): the plant program ends on it. False when the
+  // port did not take the frame (link down, interface gone, queue full: see stop_until_sent).
+  bool send_stop() {
     can::Frame f;
-    if (can::encode(can::Nmt{can::kNmtStop, 0}, f) == can::Reject::kNone)
-      send(f);
+    if (can::encode(can::Nmt{can::kNmtStop, 0}, f) != can::Reject::kNone)
+      return false;
+    const bool sent = port_.send(to_hal(f)) == hal::CanStatus::kOk;
+    if (!sent)
+      ++stats_.send_failures;
+    return sent;
   }
 
   void handle(const can::Frame& f) {
@@ -274,6 +294,13 @@ class FirmwareSession {
   std::uint32_t tick() const { return tick_; }
   const SessionStats& stats() const { return stats_; }
   const Log& rows() const { return rows_; }
+  const std::vector<TickTrace>& trace() const { return trace_; }
+  // Room for n ticks of rows and trace before the run: no reallocation (a copy of megabytes,
+  // hundreds of milliseconds of page faults inside UML) in a real-time loop.
+  void reserve_rows(std::size_t n) {
+    rows_.reserve(n);
+    trace_.reserve(n);
+  }
   control::Controller<S>& controller() { return ctrl_; }
   const control::Controller<S>& controller() const { return ctrl_; }
   std::uint16_t statusword() const { return make_statusword(); }
@@ -401,6 +428,7 @@ class FirmwareSession {
       if (can::encode(c, f) != can::Reject::kNone)
         return;
     }
+    last_controlword_ = c.controlword;
     send(f);
   }
 
@@ -636,6 +664,8 @@ class FirmwareSession {
   SessionStats stats_;
   BusStateMonitor bus_;
   Log rows_;
+  std::vector<TickTrace> trace_;
+  std::uint16_t last_controlword_ = 0;
   std::uint32_t tick_ = 0;
   std::uint8_t sync_counter_ = 0;  // 0 before the first SYNC; then 1..240
   std::uint16_t tx_seq_ = 0, status_seq_ = 0;
