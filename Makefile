@@ -10,13 +10,21 @@ PRESETS := host host-asan m4f m3
 deps:
 	@scripts/install-deps.sh
 
-build-%: deps
+# A static pattern rule: GNU make applies no implicit (pattern) rule to a phony target, so a
+# plain `build-%:` rule would leave every phony build-<preset> with nothing to do.
+$(addprefix build-,$(PRESETS)): build-%: deps
+	@echo "build: tree build/$* (preset $*)"
 	cmake --preset $* >/dev/null
 	cmake --build --preset $* -j $(JOBS)
 
 build: $(addprefix build-,$(PRESETS))
 
-demo: deps build-host
+# The demo needs two programs of the host tree: it builds those (incrementally), then runs.
+DEMO_TARGETS := ffdrive-sim ffdrive-ident
+demo: deps
+	@echo "demo: building $(DEMO_TARGETS) in build/host (preset host, Release)"
+	cmake --preset host >/dev/null
+	cmake --build --preset host -j $(JOBS) --target $(DEMO_TARGETS)
 	scripts/demo.sh
 
 # One CTest run over all four trees, so the summary line at the end counts every test.
