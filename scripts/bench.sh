@@ -5,7 +5,7 @@
 #
 #   build/bench/host.json              Google Benchmark JSON of ffdrive_bench
 #   build/bench/target_icount.json     instructions per tick on the replay images
-#                                      (scripts/target-icount.sh, the fixed-point issue's)
+#                                      (scripts/target-icount.sh)
 #   build/bench/target_stages.json     instructions per stage call (tests/bench/target_stages.cpp)
 #   docs/performance.md                the table between its bench-table markers
 #

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Instructions per controller tick on the target, per variant and method, counted
 # deterministically under QEMU (-icount shift=0: 1 instruction = 1 ns; SysTick at 25 MHz counts
-# every 40 instructions, spec §8; sleep=off, see run()). Runs the golden replay images of the m4f and m3 trees and
-# writes build/bench/target_icount.json:
+# every 40 instructions, docs/target.md; sleep=off, see run()). Runs the golden replay images of
+# the m4f and m3 trees and writes build/bench/target_icount.json:
 #   {"m4f_float": {"pd": N, "gravity": N, "complete": N}, "m3_fixed": {...}}
 # N is the mean over the ticks tracking the gate path with that method (resolution 40).
 # Per-tick maxima and tick counts go to build/bench/target_icount_detail.json.

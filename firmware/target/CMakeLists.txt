@@ -35,7 +35,7 @@ endfunction()
 
 ffdrive_add_image(ffdrive_boot SOURCES boot_main.cpp)
 
-# ---- Golden-vector replay (issue 8) ----------------------------------------------------------
+# ---- Golden-vector replay --------------------------------------------------------------------
 # The generator is a host program: the cross build compiles it with the host compiler and runs
 # it at build time, so the vectors always match the current core and nothing large is committed.
 find_program(FFDRIVE_HOST_CXX NAMES g++ c++ NO_CMAKE_FIND_ROOT_PATH REQUIRED)

@@ -3,7 +3,7 @@
 // recorded, through the target HAL's drive registers, and compares every tick's outputs with
 // the host's: bit for bit in fixed point; within 1e-5 relative in float (sinf/cosf of newlib
 // and glibc may differ by an ulp). Prints the result and the instructions per tick of each
-// method (SysTick counts × 40 under `-icount shift=0`, spec §8) through semihosting, exits
+// method (SysTick counts × 40 under `-icount shift=0`, docs/target.md) through semihosting, exits
 // non-zero on a mismatch.
 
 #include <cstdint>

@@ -438,7 +438,8 @@ int cmd_validate(const Args& a) {
 
   std::string tracking;
   if (!a.has("--no-tracking")) {
-    // The tracking measure: complete with CAD, identified and true parameters.
+    // The tracking measure of docs/identification.md §7: complete with CAD, identified and true
+    // parameters.
     sim::ExperimentConfig cfg;
     cfg.plant.seed = useed;
     cfg.plant.payload_kg = payload;

@@ -226,7 +226,8 @@ int main(int argc, char** argv) {
     sim::Plant probe(cfg.plant);
     plant_truth = probe.true_description();
   }
-  // With a parameter file: complete also with the CAD and the true parameters (issue 9).
+  // With a parameter file: complete also with the CAD and the true parameters (the model
+  // comparison of docs/identification.md §7).
   std::string model_comparison;
   const auto complete_it =
       std::find_if(all.begin(), all.end(), [](const auto& p) { return p.first == "complete"; });

@@ -889,8 +889,8 @@ std::string model_comparison_markdown(const MethodMetrics& gravity,
        "E_model) / "
        "(E_gravity − E_truth): how much of the improvement over gravity that "
        "the true "
-       "parameters reach this model reaches (issue 9 asks ≥ 90 % for the "
-       "identified model).\n\n";
+       "parameters reach this model reaches (the identified model is to reach "
+       "≥ 90 %, docs/identification.md §7).\n\n";
   r += "| model | max \\|e\\| per joint (mrad) | Σ max \\|e\\| (mrad) | share (max) | "
        "Σ RMS (mrad) | "
        "share (RMS) |\n|---|---|---|---|---|---|\n";

@@ -100,7 +100,7 @@ void section_measures(std::string& r, const ReportInput& in) {
   }
 }
 
-// One check of issue 6: text, and whether it holds.
+// One of the experiment's qualitative checks (docs/plant.md): text, and whether it holds.
 struct Check {
   std::string what;
   std::string measured;
@@ -169,7 +169,7 @@ void section_paper(std::string& r, const ReportInput& in, std::vector<Check>& ch
   r += "| joint vibration after stop, complete / gravity | < 20 % (read as a ratio) | " + jv +
        " |\n\n";
 
-  // Issue 6's qualitative checks.
+  // The experiment's qualitative checks (docs/plant.md).
   bool err_ok = true;
   std::string err_txt;
   for (std::size_t j = 0; j < 3; ++j) {
@@ -196,7 +196,7 @@ void section_paper(std::string& r, const ReportInput& in, std::vector<Check>& ch
     checks.push_back(
         {"`pd` and `gravity` max tracking error within ±25 % (joints 1–3)", t, within});
   }
-  r += "### Checks of issue 6\n\n| check | measured | holds |\n|---|---|---|\n";
+  r += "### Qualitative checks\n\n| check | measured | holds |\n|---|---|---|\n";
   for (const Check& c : checks) {
     r += "| " + c.what + " | " + c.measured + " | " + (c.holds ? "yes" : "**no**") + " |\n";
   }
@@ -214,7 +214,7 @@ void section_why(std::string& r, const ReportInput& in, const std::vector<Check>
     any_failed = any_failed || !c.holds;
   }
   if (!checks.empty() && !any_failed) {
-    r += "- Every qualitative check of issue 6 holds in this run.\n";
+    r += "- Every qualitative check holds in this run.\n";
   }
   if (gr && co) {
     const std::size_t sat = co->saturated_ticks + gr->saturated_ticks;

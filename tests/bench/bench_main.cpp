@@ -1,4 +1,5 @@
-// ffdrive_bench: the control tick and its stages on the host, beside KDL and Simbody (issue 11).
+// ffdrive_bench: the control tick and its stages on the host, beside KDL and Simbody (the
+// performance goals of docs/performance.md).
 //
 // Every model is built from the one robot description. Before any timing, main() checks that
 // the models agree on the states the benchmarks use -- KDL and Simbody against the firmware's
@@ -45,8 +46,9 @@ constexpr double kBaselineTol_Nm = 1e-9;  // double vs double: same physics, rou
 // float: ~1e-7 relative rounding through six links and sin/cos; 1e-5 of the state's largest
 // torque leaves a factor ~5 over what was measured (1.9e-6).
 constexpr double kFloatRelTol = 1e-5;
-// Q31.32: resolution 2.3e-10, fixed-point sin/cos/sqrt; the fixed-point issue's tests allow
-// 0.2 % of rated torque on the tick, the RNEA alone is far better than that (measured 1.2e-7).
+// Q31.32: resolution 2.3e-10, fixed-point sin/cos/sqrt; the fixed-point tests allow 0.2 % of
+// rated torque on the tick (docs/fixed-point.md), the RNEA alone is far better than that
+// (measured 1.2e-7).
 constexpr double kFixedTol_Nm = 1e-6;
 constexpr double kIkTol_rad = 1e-9;
 constexpr double kNoLimit = 1e300;  // an informative entry of the check list, not a check

@@ -1,7 +1,8 @@
-// Instructions per call of the tick's parts on the target (issue 11), under QEMU with
-// -icount shift=0 (one instruction per ns; SysTick on the 25 MHz processor clock counts once
-// per 40 instructions, spec §8). Two images from this file, each for the M4F (float) and the
-// M3 (Q31.32), built by scripts/bench.sh with the firmware's flags:
+// Instructions per call of the tick's parts on the target (the performance goals of
+// docs/performance.md), under QEMU with -icount shift=0 (one instruction per ns; SysTick on the
+// 25 MHz processor clock counts once per 40 instructions, docs/target.md). Two images from this
+// file, each for the M4F (float) and the M3 (Q31.32), built by scripts/bench.sh with the
+// firmware's flags:
 //   default               each operation kCalls times (RNEA variants, sin/cos, friction,
 //                         angle conversions, scalar operations, difference window), mean
 //                         per call minus the loop's own overhead

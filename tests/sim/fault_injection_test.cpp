@@ -1,7 +1,8 @@
-// Fault injection over the in-process CAN run (reliability.md, "frames lost, late, duplicated,
-// reordered", "encoder stuck", "following error", "bus down"): the firmware session and the
-// drive node exchange their frames over the in-memory bus through sim/fault_bus.hpp, in lockstep,
-// on the rigid plant (the Simbody plant for the blocked joint). In every case, every tick:
+// Fault injection over the in-process CAN run (docs/reliability.md, rows "frames lost, late,
+// duplicated, reordered", "encoder stuck", "following error", "bus down"): the firmware
+// session and the drive node exchange their frames over the in-memory bus through
+// sim/fault_bus.hpp, in lockstep, on the rigid plant (the Simbody plant for the blocked
+// joint). In every case, every tick:
 //   - no torque command is non-finite, above its limit or steps by more than the rate limit
 //     (the controller's command and target + offset of every RPDO sent);
 //   - the right fault (or none) latches, at the stated tick;
@@ -41,7 +42,7 @@ constexpr bool kSanitized = false;
 
 constexpr std::uint32_t kNever = UINT32_MAX;
 constexpr std::size_t kNoJoint = kNumJoints;
-constexpr double kMaxHoldDrift_rad = 0.01;  // reliability.md: drift while holding, before off
+constexpr double kMaxHoldDrift_rad = 0.01;  // docs/reliability.md: drift while holding, before off
 // A fault latched at speed v is braked by the hold's PD (8 Hz, ζ 0.9): about v/(ζω) ≈ 20 ms of
 // travel, 0.02 rad at the move's 0.94 rad/s peak; bound with margin.
 constexpr double kMaxStoppingDrift_rad = 0.04;
@@ -580,8 +581,8 @@ TEST(FaultInjection, ClearFaultIsRefusedWhileFeedbackIsStillMissing) {
   EXPECT_EQ(o.final_state, State::kFault);
 }
 
-// reliability.md: commands stop while the arm holds: cat. 1 hold with G(q) + damping, drift at
-// most 0.01 rad, torque off after the hold time if the cause persists.
+// docs/reliability.md: commands stop while the arm holds: cat. 1 hold with G(q) + damping,
+// drift at most 0.01 rad, torque off after the hold time if the cause persists.
 TEST(FaultInjection, FeedbackLostForGoodWhileHoldingHoldsThenRemovesTorque) {
   if (kSanitized)
     GTEST_SKIP() << "Release tree only (cost under ASan)";

@@ -1,4 +1,4 @@
-// The identification workflow end to end on the Simbody plant (issue 9 "must show"):
+// The identification workflow end to end on the Simbody plant (docs/identification.md §7):
 // excitation -> lockstep data run -> processing -> WLS -> consistent parameter file, then on the
 // held-out gate path: torque prediction error per joint, and the tracking of `complete` with the
 // identified parameters against `complete` with the plant's true ones. The plant carries 1.5 kg

@@ -186,8 +186,9 @@ TEST(PlantClosedLoop, SmoothMoveIsTrackedAndThePipelineWritesEverything) {
   in.run_notes = "Test run: quintic joint move, test-local laws.";
   ASSERT_TRUE(write_report(dir + "plant_cl_report.md", in));
   const std::string md = slurp(dir + "plant_cl_report.md");
-  for (const char* key : {"## Beside the paper", "### Checks of issue 6", "## What differs and why",
-                          "## Plant vs controller parameters", "## Definitions"}) {
+  for (const char* key :
+       {"## Beside the paper", "### Qualitative checks", "## What differs and why",
+        "## Plant vs controller parameters", "## Definitions"}) {
     EXPECT_NE(md.find(key), std::string::npos) << key;
   }
   EXPECT_EQ(md.find("nan"), std::string::npos);

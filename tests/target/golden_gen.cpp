@@ -42,7 +42,7 @@ struct Teach {
   const char* name;
   double x_mm, y_mm, z_mm, a_deg, b_deg, g_deg;
 };
-// Table 2 of the paper (spec §3).
+// Table 2 of the paper (also host_sim/data/gate_points.csv, docs/trajectory.md).
 constexpr Teach kP3{"p3", 264.31, 285.5, -54.50, 73.09, -8.18, 176.7};
 constexpr Teach kP5{"p5", 385.91, -49.44, -54.54, 18.59, -8.17, 176.7};
 constexpr Teach kP7{"p7", 186.82, 187.9, 260.6, 79.76, -33.61, 156.6};

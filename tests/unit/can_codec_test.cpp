@@ -560,7 +560,8 @@ TEST(CanBusLoad, ChosenMappingFitsCanFdAtHalfLoad) {
   EXPECT_NEAR(ident - fd, 1000.0 * item_time_s({"", kDriveTorqueLen, true, 1.0}, kFd1M5M), 1e-12);
   EXPECT_NEAR(ident - fd, 0.1056, 0.0005);  // 105.6 µs per ms
   EXPECT_LE(ident, 0.50);                   // 45.5 %
-  // Classic CAN with the spec's minimal mapping is over 100 % in the worst case (spec §8)...
+  // Classic CAN with the minimal mapping (4-byte positions, 2-byte torques) is over 100 % in
+  // the worst case (docs/protocol.md)...
   EXPECT_GT(bus_load(kSpecMinimalClassic.data(), kSpecMinimalClassic.size(), kClassic1M), 1.0);
   // ...and about 90 % before stuffing: 47 + 6·(47 + 32) + 6·(47 + 16) bits per ms.
   EXPECT_NEAR((47.0 + 6 * 79.0 + 6 * 63.0) / 1000.0, 0.90, 0.005);

@@ -1,5 +1,6 @@
-// Issue 5's tracking claim on the paper's gate path with a perfect model: the rigid plant is
-// the controller's own model, so complete compensation should leave almost nothing to the PD.
+// The controller's tracking claim on the paper's gate path with a perfect model
+// (docs/architecture.md, "Two deliberate departures"): the rigid plant is the controller's own
+// model, so complete compensation should leave almost nothing to the PD.
 #include <gtest/gtest.h>
 
 #include <cstdio>

@@ -1,4 +1,4 @@
-// The controller's side of reliability.md: watchdog, fault reactions, limits, encoder
+// The controller's side of docs/reliability.md: watchdog, fault reactions, limits, encoder
 // plausibility, torque rate. (The bus side — frames, sequence counters — is tested with the
 // CAN codec; fault injection over the plant in tests/sim.)
 #include <gtest/gtest.h>
@@ -95,7 +95,7 @@ struct Rig {
 
 }  // namespace
 
-// reliability.md: feed at 0.7·T_wd for 10⁶ ticks: zero trips; stop feeding: fault by T_wd + 1.
+// docs/reliability.md: feed at 0.7·T_wd for 10⁶ ticks: zero trips; stop feeding: fault by T_wd + 1.
 TEST(Safety, WatchdogNeverTripsAtSevenTenthsOfItsTimeout) {
   Rig r(Method::kGravity);
   r.enable_and_settle(50);
@@ -330,7 +330,7 @@ TEST(Safety, PositionIsContinuousThroughACounterWrap) {
   EXPECT_NEAR(r.plant.q()(0), q(0) + 0.6, 1e-4);
 }
 
-// reliability.md: setpoint outside Table 1 or a jump larger than v_max·T: rejected before
+// docs/reliability.md: setpoint outside Table 1 or a jump larger than v_max·T: rejected before
 // motion, on every joint and limit.
 TEST(Safety, QueuedPointsBreakingAnyLimitAreRefusedOnEveryJoint) {
   const robot::Description& d = robot::nominal();

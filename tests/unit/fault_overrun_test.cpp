@@ -1,7 +1,8 @@
-// reliability.md, "tick overrun -> counted timing fault (stage timers with a running maximum)":
-// a cycle counter that the test advances per stage makes chosen ticks overrun their budget.
-// Each overrun is counted and kept in fault_history (category 2: the arm keeps being held, no
-// latch), the per-stage and whole-tick maxima follow, and the counter may wrap mid-tick.
+// docs/reliability.md, row "tick overrun" (counted timing fault, stage timers with a running
+// maximum): a cycle counter that the test advances per stage makes chosen ticks overrun their
+// budget. Each overrun is counted and kept in fault_history (category 2: the arm keeps being
+// held, no latch), the per-stage and whole-tick maxima follow, and the counter may wrap
+// mid-tick.
 #include <gtest/gtest.h>
 
 #include "ffdrive/control/controller.hpp"

@@ -1,7 +1,7 @@
-// reliability.md, "NaN, ±Inf, denormal, huge values in any field: rejected with a fault code;
-// output never NaN; 10⁶ generated cases per field" — for the floating-point inputs that reach
-// the controller from outside: the queued reference points (rad -> Q3.28, per joint), the PD
-// gains (per joint, Kp and Kd) and the parameter file's 84 values. (Torques on the wire:
+// docs/reliability.md, row "NaN, ±Inf, denormal, huge" (in any field: rejected with a fault
+// code; output never NaN; 10⁶ generated cases per field) — for the floating-point inputs that
+// reach the controller from outside: the queued reference points (rad -> Q3.28, per joint), the
+// PD gains (per joint, Kp and Kd) and the parameter file's 84 values. (Torques on the wire:
 // tests/unit/can_codec_test.cpp, TorqueScalingOnGeneratedFloats; encoder counts are integers.)
 // Cases: random bit patterns (every class of double: NaN with any payload, ±Inf, denormals,
 // huge, ordinary) mixed with the special values and the edges of each field's range.
@@ -221,7 +221,7 @@ TEST(FaultValues, ParameterFileValuesNonFinite) {
 
 // A file whose values are huge (1e300 kg·m²) or physically impossible (negative mass) would
 // become the feedforward model and saturate every torque (or turn Inf·0 = NaN inside the RNEA):
-// reliability.md asks for huge values to be refused with a code (kOutOfRange).
+// docs/reliability.md asks for huge values to be refused with a code (kOutOfRange).
 TEST(FaultValues, ParameterFileRefusesHugeAndNegativeMass) {
   const params::RobotIdentity id = params::identity_of(robot::nominal());
   const params::ParamSet base =

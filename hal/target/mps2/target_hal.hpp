@@ -2,8 +2,8 @@
 // The MCU side of the 1 ms path (a TickHal) for the MPS2 images. On a real drive board the
 // encoder and torque registers are the current-loop FPGA/SPI interface; on QEMU they are a RAM
 // block, which is what the golden-vector replay writes and reads. The cycle counter is SysTick
-// (the DWT cycle counter reads 0 under QEMU, spec §8): counting down from the reload value on
-// the 25 MHz core clock, extended to a free-running up-counter here.
+// (the DWT cycle counter reads 0 under QEMU, docs/target.md): counting down from the reload value
+// on the 25 MHz core clock, extended to a free-running up-counter here.
 
 #include <cstdint>
 

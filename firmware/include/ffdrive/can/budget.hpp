@@ -47,7 +47,8 @@ inline constexpr std::array<LoadItem, 3> kPerAxisFd{{
     {"6 x RPDO torque + offset (12 B FD)", 12, true, 6000.0},
 }};
 
-// The spec §8 reference figure: SYNC + six 4-byte positions + six 2-byte torques, classic.
+// The smallest per-axis mapping, classic CAN: SYNC + six 4-byte positions + six 2-byte torques.
+// About 90 % of a 1 Mbit/s bus before stuffing, over 100 % in the worst case (docs/protocol.md).
 inline constexpr std::array<LoadItem, 3> kSpecMinimalClassic{{
     {"SYNC", 0, false, 1000.0},
     {"6 x position (4 B)", 4, false, 6000.0},

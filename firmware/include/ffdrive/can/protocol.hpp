@@ -83,7 +83,7 @@ constexpr std::uint8_t next_sync_counter(std::uint8_t c) {
   return c >= kSyncCounterMax ? std::uint8_t{1} : static_cast<std::uint8_t>(c + 1u);
 }
 // Torque fields: int32 in µN·m, motor side. ±20 N·m is far above any motor of this arm (peak
-// ≤ 4 N·m, spec §4) yet a value beyond it can only be a corrupt frame.
+// ≤ 1.91 N·m, docs/robot-model.md §3) yet a value beyond it can only be a corrupt frame.
 inline constexpr std::int32_t kMaxTorque_uNm = 20'000'000;
 
 // ---- Why a frame was refused ----

@@ -1,6 +1,6 @@
 #pragma once
-// Controller configuration, status and telemetry: separate structs, each described once
-// (style.md §10), so parameter files, CAN registers and logs share one definition.
+// Controller configuration, status and telemetry: separate structs, each described once, so
+// parameter files, CAN registers and logs share one definition.
 
 #include <array>
 #include <cstdint>
@@ -72,7 +72,7 @@ struct ControllerConfig {
   // Tick budget in cycles of the HAL's counter; a longer tick is a counted overrun.
   std::uint32_t tick_budget_cycles = 500'000;
 
-  // ---- Safety (reliability.md) ----
+  // ---- Safety (docs/reliability.md) ----
   // Ticks without fresh feedback the controller coasts through (constant speed) before it
   // latches kWatchdog. 20 ms: 20 lost SYNC cycles in a row is a dead link, not noise.
   std::uint32_t watchdog_ticks = 20;
@@ -130,7 +130,8 @@ struct ControllerStatus {
   std::uint32_t fault_history = 0;  // every cause seen since boot
   Refusal last_refusal = Refusal::kNone;
   std::uint32_t refused_commands = 0;
-  // Reference actually tracked this tick (the point queued two ticks earlier, spec §2).
+  // Reference actually tracked this tick (the point queued two ticks earlier: the 2-tick
+  // lookahead of traj/diff_window.hpp).
   JointVec<S> q_ref_rad = JointVec<S>::Zero();
   JointVec<S> qd_ref_rad_s = JointVec<S>::Zero();
   JointVec<S> qdd_ref_rad_s2 = JointVec<S>::Zero();

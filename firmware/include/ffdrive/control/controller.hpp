@@ -1,5 +1,5 @@
 #pragma once
-// The 1 ms control tick (spec §1, §6; paper eq. 1, 11–12, 16–17):
+// The 1 ms control tick (docs/architecture.md; paper eq. 1, 11–12, 16–17):
 //
 //   encoder counts -> joint angles (gear, zero, sense; integers)
 //   -> reference (q*, q̇*, q̈*) from the difference queue (or the held point)
@@ -276,10 +276,10 @@ class Controller {
       reference_.flush();
   }
 
-  // Encoder counts -> joint angles, with the plausibility checks of reliability.md: a reading
-  // whose step is physically impossible is rejected and coasted over (no spike reaches the
-  // position or its differences), two in a row latch kEncoderInvalid; a counter that stops dead
-  // from speed is stuck; stale feedback is coasted through up to the watchdog.
+  // Encoder counts -> joint angles, with the plausibility checks of docs/reliability.md: a
+  // reading whose step is physically impossible is rejected and coasted over (no spike reaches
+  // the position or its differences), two in a row latch kEncoderInvalid; a counter that stops
+  // dead from speed is stuck; stale feedback is coasted through up to the watchdog.
   void read_encoders(const TickInput& in) {
     encoders_ok_ = in.encoder_read_ok;
     const bool fresh = in.encoder_read_ok && in.feedback_fresh;
@@ -483,7 +483,7 @@ class Controller {
       tq.gravity.setZero();
       return;
     }
-    // One sweep gives every term on the reference (never on the measured state, spec §1).
+    // One sweep gives every term on the reference (never on the measured state, paper eq. 16–17).
     // The current loops hold this torque for the whole tick [t_k, t_k + T), so the reference
     // is taken at the middle of the tick, t_k + T/2 (Taylor step; the jerk from the backward
     // difference of q̈*). Evaluated at t_k, the applied acceleration lags the path by T/2,
@@ -546,7 +546,7 @@ class Controller {
   void compute_feedback() {
     auto& tq = status_.torque;
     for (Eigen::Index j = 0; j < kN; ++j) {
-      // Position error from the exact integer difference (spec §2), then scaled.
+      // Position error from the exact integer difference of the Q3.28 angles, then scaled.
       const std::int64_t target = fault_holding() ? fault_hold_q28_(j) : ref_q28_(j);
       const std::int64_t e_q28 = target - q_q28_(j);
       const S e = traj::q28_to_rad<S>(e_q28);

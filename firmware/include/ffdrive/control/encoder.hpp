@@ -1,6 +1,7 @@
 #pragma once
 // Motor-side encoder counts -> joint angle in Q3.28 (1 rad = 2^28), all in integers so that
-// position errors and velocity differences are exact (spec §2).
+// position errors and velocity differences are exact (docs/fixed-point.md, "Formats, per
+// quantity").
 //
 // The drive latches a wrapping uint32 counter. At boot the counter is read as the signed
 // absolute position (multi-turn absolute encoder, zero at the joint's zero); from then on the

@@ -1,7 +1,8 @@
 #pragma once
 // The feedforward of the tick, evaluated on the reference (q*, q̇*, q̈*), never on the measured
-// state (spec §1): one RNEA sweep returns every term of eq. 16 apart — M(q*)q̈*, C(q*, q̇*)q̇*,
-// G(q*) and F(q̇*) — so the telemetry can show each and the method picks which to apply.
+// state (paper eq. 16–17): one RNEA sweep returns every term of eq. 16 apart —
+// M(q*)q̈*, C(q*, q̇*)q̇*, G(q*) and F(q̇*) — so the telemetry can show each and the method picks
+// which to apply.
 
 #include "ffdrive/robot/rnea.hpp"
 

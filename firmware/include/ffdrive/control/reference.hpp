@@ -6,7 +6,7 @@
 //   producer -> ring -> [checks] -> [stop time-scaler] -> DiffWindow -> (q*, q̇*, q̈*)
 //
 // Every popped point is checked before it can become a setpoint: inside the joint limits and
-// no step larger than the velocity limit times T (reliability.md). A stop ramps the path
+// no step larger than the velocity limit times T (docs/reliability.md). A stop ramps the path
 // speed r from 1 to 0 over a configured number of ticks: the scaler advances a fractional
 // index σ by r each tick and emits the linear interpolation between consecutive points, so
 // the window differentiates a decelerating path and the arm stops on the path. Interpolation

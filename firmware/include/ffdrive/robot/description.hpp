@@ -147,7 +147,7 @@ inline Description make_nominal() {
   // 6000 rpm motors through the gear ratios; the gate path needs at most 396 deg/s (J1).
   d.qd_max_rad_s << 450.0 * kDeg, 450.0 * kDeg, 360.0 * kDeg, 450.0 * kDeg, 450.0 * kDeg,
       720.0 * kDeg;
-  // Planning limits with >= 45 % margin over the gate path's worst case (docs §4).
+  // Planning limits with >= 45 % margin over the gate path's worst case (docs/robot-model.md §4).
   d.qdd_max_rad_s2 << 20000.0 * kDeg, 20000.0 * kDeg, 20000.0 * kDeg, 30000.0 * kDeg,
       30000.0 * kDeg, 40000.0 * kDeg;
   d.gravity_m_s2 = Vec3<double>(0.0, 0.0, -9.81);

@@ -1,8 +1,8 @@
 #pragma once
-// Recursive Newton-Euler inverse dynamics of the arm, templated on the scalar S, with the
-// Model/Data split of style.md section 7: a const RneaModel<S> holding every constant of this
-// robot (DH rotations' alpha terms, frame origins, link parameters, drive terms) and an
-// RneaData<S> workspace; no allocation, fixed-size types only.
+// Recursive Newton-Euler inverse dynamics of the arm, templated on the scalar S, with a
+// Model/Data split: a const RneaModel<S> holding every constant of this robot (DH rotations'
+// alpha terms, frame origins, link parameters, drive terms) and a mutable RneaData<S>
+// workspace; no allocation, fixed-size types only.
 //
 // API
 //   using StdParams = Eigen::Matrix<double, kNumStdParams, 1>;   standard parameters, see below

@@ -1,8 +1,8 @@
 #pragma once
-// Joint angles as Q3.28 integers (spec §2): 1 rad = 2^28 LSB, range just under ±8 rad, which
-// covers J6's ±2π (Table 1) with margin, and a resolution of 3.7e-9 rad. The difference queue
-// takes its five-point sums on these integers, so the differences are exact and only the final
-// scaling rounds.
+// Joint angles as Q3.28 integers (docs/trajectory.md, "Why Q3.28 integers"): 1 rad = 2^28
+// LSB, range just under ±8 rad, which covers J6's ±2π (Table 1) with margin, and a resolution
+// of 3.7e-9 rad. The difference queue takes its five-point sums on these integers, so the
+// differences are exact and only the final scaling rounds.
 
 #include <cstdint>
 

@@ -1,6 +1,6 @@
 #pragma once
-// The five-point difference window Q_c (paper §3.3, spec §2): turns the joint queue Q of
-// interpolation points q* into q̇*, q̈* by central differences, one point per 1 ms tick.
+// The five-point difference window Q_c (paper §3.3, docs/trajectory.md): turns the joint queue
+// Q of interpolation points q* into q̇*, q̈* by central differences, one point per 1 ms tick.
 //
 // Timing (the 2-tick lookahead): the window's output at trajectory tick k is point k - 2 of
 // the queue. The central difference of point j needs q_{j+1} and q_{j+2}, so the newest point

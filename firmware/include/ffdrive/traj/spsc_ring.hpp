@@ -1,9 +1,9 @@
 #pragma once
 // Single-producer / single-consumer lock-free ring buffer: the hand-over between the planner or
 // the CAN receiver (producer, outside the tick) and the 1 ms tick (consumer), without a mutex
-// (style.md §3). Capacity is a compile-time constant and the storage lives inside the object:
-// no heap. A push on a full ring and a pop on an empty ring fail and say so; nothing is ever
-// overwritten.
+// or any other lock the tick could wait on. Capacity is a compile-time constant and the storage
+// lives inside the object: no heap. A push on a full ring and a pop on an empty ring fail and
+// say so; nothing is ever overwritten.
 //
 // Indices are free-running 32-bit counters (unsigned wrap is well defined); the slot is the
 // counter modulo N, so N must divide 2^32, i.e. be a power of two. Only the producer writes

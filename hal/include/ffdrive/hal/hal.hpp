@@ -1,5 +1,5 @@
 #pragma once
-// The HAL: what the firmware needs from hardware, in two weights (style.md §2).
+// The HAL: what the firmware needs from hardware, in two weights.
 //
 // The 1 ms path is a compile-time seam: the control loop is a template on a type that models
 // `TickHal`, so the target pays no virtual call in the ISR. Slow peripherals (CAN, log, clock)

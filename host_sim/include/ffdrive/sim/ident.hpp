@@ -243,7 +243,7 @@ struct TorqueCheck {
 TorqueCheck predict_torque(const robot::Description& desc, const robot::StdParams& pi,
                            const Samples& s, const JointVec<double>& offset_Nm);
 
-// --- tracking comparison of controller models (issue 9 "must show") ---------------------------
+// --- tracking comparison of controller models (docs/identification.md §7) ---------------------
 
 // Sum over joints of the max |q* − q| (the paper's measure), start to stop.
 double sum_max_error_rad(const MethodMetrics& m);

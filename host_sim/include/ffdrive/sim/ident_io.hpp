@@ -44,7 +44,8 @@ std::string identification_json(const BaseParams& bp, const Identified& id,
                                 const Eigen::VectorXd& beta_truth,
                                 const Eigen::VectorXd& beta_nominal, double excitation_cond);
 
-// Limits of issue 9 on the held-out path: 5 % of peak on J1-3, 10 % on J4-6.
+// The identification's bounds on the held-out path (docs/identification.md §7): 5 % of peak
+// on J1-3, 10 % on J4-6.
 JointVec<double> rel_rms_limits();
 std::string validation_json(const TorqueCheck& c, const std::string& path_label,
                             const std::string& tracking_json);

@@ -19,7 +19,8 @@ struct MetricsConfig;
 
 struct LogRow {
   double time_s = 0.0;
-  // Reference used by the controller at this tick (q*, and its differences, spec §2).
+  // Reference used by the controller at this tick (q*, and its differences from the difference
+  // window, docs/trajectory.md).
   JointVec<double> q_ref_rad = JointVec<double>::Zero();
   JointVec<double> qd_ref_rad_s = JointVec<double>::Zero();
   JointVec<double> qdd_ref_rad_s2 = JointVec<double>::Zero();

@@ -1,5 +1,5 @@
 #pragma once
-// The experiment's measures (spec §5, issue 6), computed from a run's log (host only).
+// The experiment's measures (paper §4, Fig. 6–10), computed from a run's log (host only).
 // Every definition is written out in docs/plant.md; the short form is beside each field.
 
 #include <array>

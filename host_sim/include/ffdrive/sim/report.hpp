@@ -1,7 +1,7 @@
 #pragma once
-// report.md: the experiment's measured values beside the paper's (spec §5), the checks of
-// issue 6, plant vs controller parameters and what differs and why, all generated from the
-// numbers (host only).
+// report.md: the experiment's measured values beside the paper's (its §4, Fig. 6–10), the
+// experiment's qualitative checks (docs/plant.md), plant vs controller parameters and what
+// differs and why, all generated from the numbers (host only).
 
 #include <string>
 #include <utility>
@@ -22,14 +22,14 @@ struct ReportInput {
   MetricsConfig metrics_config;
   std::string run_notes;  // markdown from the program: path, planner, gains, seed, sources
   // Markdown section from the program comparing controller models (nominal / identified / plant
-  // truth, issue 9); placed after the parameter tables when non-empty.
+  // truth, docs/identification.md §7); placed after the parameter tables when non-empty.
   std::string model_comparison;
 };
 
 std::string report_markdown(const ReportInput& in);
 bool write_report(const std::string& path, const ReportInput& in);
 
-// The paper's numbers (spec §5) the report compares against.
+// The paper's numbers (its §4 experiment, Fig. 6–10) the report compares against.
 struct PaperNumbers {
   double start_faster_ms = 5.0;                 // complete responds ≈ 5 ms sooner than gravity
   double max_error_ratio = 0.40;                // complete's max error = 40 % of gravity's
