@@ -10,7 +10,7 @@
 #   HIL_PLANT_ARGS / HIL_FW_ARGS (extra options for the real-time run's programs).
 #
 # On a kernel with vcan (root, `ip link add ... type vcan` works) it runs right here. Otherwise
-# (as on these machines, spec §8) it boots User-Mode Linux with the host file system as root
+# (as on these machines, whose kernel has no CAN) it boots User-Mode Linux with the host file system as root
 # and scripts/hil-inner.sh as PID 1, which loads the CAN modules, creates vcan0 (mtu 72, CAN
 # FD), runs the scenario and writes OUT_DIR/result (PID 1's exit status does not come out).
 # Exit status: the scenario's (0 ok), 77 when neither vcan nor UML is available, 3 when UML

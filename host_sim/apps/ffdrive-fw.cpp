@@ -200,8 +200,8 @@ int print_bus_load() {
       {"six single-axis drives, classic 8-byte PDOs", can::kPerAxisClassic.data(),
        can::kPerAxisClassic.size(), false},
       {"six single-axis drives, CAN FD PDOs", can::kPerAxisFd.data(), can::kPerAxisFd.size(), true},
-      {"spec 8 minimum (4 B positions, 2 B torques), classic", can::kSpecMinimalClassic.data(),
-       can::kSpecMinimalClassic.size(), false},
+      {"minimal mapping (4 B positions, 2 B torques), classic", can::kMinimalClassic.data(),
+       can::kMinimalClassic.size(), false},
   };
   std::printf("| mapping | frames/s | classic CAN 1 Mbit/s | CAN FD 1/5 Mbit/s |\n");
   std::printf("|---|---|---|---|\n");

@@ -1,5 +1,5 @@
 # hil: the two CAN programs (ffdrive-fw, ffdrive-plant) over SocketCAN vcan — inside User-Mode
-# Linux when the kernel has no CAN (spec §8, scripts/hil-run.sh). Each test boots its own UML;
+# Linux when the kernel has no CAN (scripts/hil-run.sh, docs/hil.md). Each test boots its own UML;
 # they share one lock so that the real-time run has the machine to itself. Exit 77 = skipped
 # (no vcan and no UML). Not in sanitizer trees: ASan's shadow mappings and the real-time run
 # do not belong inside UML.
@@ -18,7 +18,7 @@ endforeach()
 
 # Fault injection over vcan (docs/reliability.md): the real-time scenario with ffdrive-canfault
 # between the firmware (vcan0) and the plant (vcan1), faults on the plant's frames. One test per
-# setting, a sweep over the issue's ranges:
+# setting, a sweep over loss, bursts, delay, duplicates and reordering:
 #   fault          5 % lost, 2-frame bursts every 500, 1 in 10 delayed 3 ms, 2 % duplicated
 #   fault_loss20   20 % lost
 #   fault_burst50  50-frame bursts every 3000 (longer than the watchdog: it must latch)

@@ -16,7 +16,13 @@ IFACE = sys.argv[1] if len(sys.argv) > 1 else "vcan0"
 CMD, REPLY, STATUS, EMCY = 0x610, 0x590, 0x190, 0x090
 STATES = ["boot", "disabled", "holding", "tracking", "stopping", "fault"]
 
-bus = can.Bus(interface="socketcan", channel=IFACE, fd=True)
+# Only what a client reads: replies, the firmware's status and EMCY (kernel filters). Unfiltered,
+# a client that falls behind the lockstep run's 10^4 frames per second overflows its socket
+# buffer and loses the one EMCY it waits for (seen: "reserved byte set: no EMCY" while the
+# firmware's report counted it sent).
+bus = can.Bus(interface="socketcan", channel=IFACE, fd=True,
+              can_filters=[{"can_id": i, "can_mask": 0x7FF, "extended": False}
+                           for i in (REPLY, STATUS, EMCY)])
 failures = 0
 
 

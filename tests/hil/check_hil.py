@@ -14,7 +14,7 @@ ident     the identification data run over vcan (ffdrive-ident run --can, ffdriv
           --torque-actual): every tick answered with feedback and torque actual (0x281 right
           after its 0x181, same SYNC), nothing refused; the data equal the in-process run's to
           the wire's resolution; identified from them, the held-out gate path's torque error
-          meets the issue's bounds, as the in-process data's does.
+          meets the identification's bounds (docs/identification.md), as the in-process data's does.
 errframes the lockstep run (hold 6 s after the path) while tests/hil/errframes_inject.sh sends 9
           real error frames with cansend: both programs counted exactly those (by class), went
           warning -> passive -> bus-off -> active -> warning -> active, each sent the EMCYs
@@ -350,7 +350,7 @@ def check_plant_fault(ticks):
         # Link 2 stops dead while J3 and J5 swing at up to 3 rad/s: the category-1 hold takes
         # the shock (the other links swing out and back, up to 0.073 rad here) — never
         # further than the 0.2 rad following-error bound that latched the fault — and once
-        # settled (100 ticks) holds each joint within 0.01 rad (reliability.md).
+        # settled (100 ticks) holds each joint within 0.01 rad (docs/reliability.md).
         settle = first + 100
         for j in (0, 2, 3, 4, 5):
             swing = max(abs(q[k][j] - q[first][j]) for k in range(first, len(q)))

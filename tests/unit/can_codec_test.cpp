@@ -562,7 +562,7 @@ TEST(CanBusLoad, ChosenMappingFitsCanFdAtHalfLoad) {
   EXPECT_LE(ident, 0.50);                   // 45.5 %
   // Classic CAN with the minimal mapping (4-byte positions, 2-byte torques) is over 100 % in
   // the worst case (docs/protocol.md)...
-  EXPECT_GT(bus_load(kSpecMinimalClassic.data(), kSpecMinimalClassic.size(), kClassic1M), 1.0);
+  EXPECT_GT(bus_load(kMinimalClassic.data(), kMinimalClassic.size(), kClassic1M), 1.0);
   // ...and about 90 % before stuffing: 47 + 6·(47 + 32) + 6·(47 + 16) bits per ms.
   EXPECT_NEAR((47.0 + 6 * 79.0 + 6 * 63.0) / 1000.0, 0.90, 0.005);
   // Six single-axis drives do not fit either bus.

@@ -49,7 +49,7 @@ inline constexpr std::array<LoadItem, 3> kPerAxisFd{{
 
 // The smallest per-axis mapping, classic CAN: SYNC + six 4-byte positions + six 2-byte torques.
 // About 90 % of a 1 Mbit/s bus before stuffing, over 100 % in the worst case (docs/protocol.md).
-inline constexpr std::array<LoadItem, 3> kSpecMinimalClassic{{
+inline constexpr std::array<LoadItem, 3> kMinimalClassic{{
     {"SYNC", 0, false, 1000.0},
     {"6 x position (4 B)", 4, false, 6000.0},
     {"6 x torque (2 B)", 2, false, 6000.0},
