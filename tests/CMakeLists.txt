@@ -47,6 +47,16 @@ if(NOT FFDRIVE_SANITIZE)
   set_tests_properties(unit.clang_format PROPERTIES LABELS unit)
 endif()
 
+# The README's first command from a clean clone of HEAD (tests/sim/demo_from_clone.sh): it
+# configures and builds the demo's programs in the clone, so it takes minutes; one per run.
+if(NOT FFDRIVE_SANITIZE)
+  add_test(NAME sim.demo_from_clone
+           COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/sim/demo_from_clone.sh ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/demo_from_clone)
+  set_tests_properties(sim.demo_from_clone PROPERTIES LABELS sim TIMEOUT 1800
+                                                      SKIP_RETURN_CODE 77)
+endif()
+
 # Tiers with their own build rules (programs over vcan, fuzzers, benchmarks, QEMU replays) keep
 # them in their folder's CMakeLists.txt.
 foreach(tier hil fuzz bench target)
