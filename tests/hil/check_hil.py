@@ -377,6 +377,11 @@ if scenario in ("realtime", "ifdown"):
           "deadline misses %s; longest period %s us" % (
               plant["syncs"], ticks, plant["sync_gaps"], rep["feedback_on_time"],
               rep["feedback_late"], rep["deadline_misses"], rep.get("period_max_us", "?")))
+elif scenario == "client":
+    # The client's NMT stop ends both programs; it may reach the drive after the firmware's
+    # last SYNC, whose tick then never runs (the firmware ends in the wait): that one SYNC.
+    check("plant answered every SYNC (the last may be overtaken by the client's NMT stop)",
+          int(plant["syncs"]) in (ticks, ticks + 1), "%s SYNCs, %d ticks" % (plant["syncs"], ticks))
 else:
     check("plant answered every SYNC", int(plant["syncs"]) == ticks, plant["syncs"])
 

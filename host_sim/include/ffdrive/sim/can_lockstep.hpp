@@ -88,6 +88,10 @@ bool run_lockstep(hal::SocketCanPort& port, FirmwareSession<S>& session,
       }
       wait_readable(port, deadline - t);
       session.drain();
+      // An NMT stop from the bus ends the run now: the drive, stopped by the same frame, will
+      // not answer this SYNC (a client ending a --commands run raced the tick here).
+      if (session.done())
+        return true;
       if (port.status() != hal::CanStatus::kOk)
         port.service();
     }
