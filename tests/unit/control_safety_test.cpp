@@ -282,6 +282,59 @@ TEST(Safety, StuckEncoderOnAMovingJointLatchesWithinTwoTicks) {
   EXPECT_TRUE(r.has(Fault::kEncoderInvalid));
 }
 
+// A gap beyond the watchdog while J1 moves, during which the joint stops (the drive's quick
+// stop holds it): the true readings after the gap must not be taken for glitches — no
+// kEncoderInvalid (category 0 would drop the arm), the watchdog alone, latched at T_wd + 1.
+// Seen over vcan: the reading after the re-reference was judged against the gap's mean speed.
+TEST(Safety, TrueReadingsAfterAGapBeyondTheWatchdogAreNotAnEncoderFault) {
+  Rig r(Method::kComplete);
+  r.enable_and_settle();
+  JointVec<double> q = pose();
+  double v_rad_s = 0.0;
+  auto push_ramp = [&](int n) {  // J1 speeds up at 5 rad/s² to 1.5 rad/s, then keeps it
+    for (int k = 0; k < n; ++k) {
+      traj::QueuedPoint p;
+      v_rad_s = std::min(1.5, v_rad_s + 5.0 * kTick_s);
+      q(0) += v_rad_s * kTick_s;
+      ASSERT_EQ(traj::rad_to_q28(q, p.q_q28), traj::AngleStatus::kOk);
+      ASSERT_EQ(r.ctrl.queue().push(p), traj::RingStatus::kOk);
+    }
+  };
+  push_ramp(1);
+  ASSERT_EQ(r.ctrl.start(), Refusal::kNone);
+  push_ramp(100);  // 100 ticks ahead, also through the gap
+  for (int i = 0; i < 400; ++i) {
+    push_ramp(1);
+    r.step();
+  }
+  ASSERT_EQ(r.ctrl.state(), State::kTracking);
+  const auto before = r.raw();
+  r.step();
+  const auto at_gap = r.raw();
+  const std::int32_t step = static_cast<std::int32_t>(at_gap[0] - before[0]);
+  ASSERT_GT(std::abs(step), 10);  // J1 really moves
+  const std::uint32_t wd = r.cfg.watchdog_ticks;
+  control::TickInput stale;
+  stale.feedback_fresh = false;
+  stale.encoder_raw = at_gap;
+  const std::uint32_t gap = wd + 15;
+  for (std::uint32_t k = 1; k <= gap; ++k) {
+    r.step(stale, false);
+    EXPECT_EQ(r.has(Fault::kWatchdog), k > wd) << "gap tick " << k;
+  }
+  // Meanwhile J1 went on for 15 ticks at its speed and stopped there.
+  auto stopped = at_gap;
+  stopped[0] += static_cast<std::uint32_t>(15 * step);
+  for (int k = 0; k < 100; ++k) {
+    control::TickInput in;
+    in.encoder_raw = stopped;
+    r.step(in, false);
+    ASSERT_EQ(r.ctrl.status().faults, control::bits(Fault::kWatchdog)) << "tick " << k;
+  }
+  EXPECT_EQ(r.ctrl.state(), State::kFault);
+  EXPECT_TRUE(r.power_on);  // the category-1 hold goes on, torque on, feedback back
+}
+
 TEST(Safety, PositionIsContinuousThroughACounterWrap) {
   // J1's counter reads 2^32 − 2000 at the start pose, so it wraps to 0 as the joint moves on.
   const robot::Drive& d1 = robot::nominal().drives[0];

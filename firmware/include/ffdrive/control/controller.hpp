@@ -142,6 +142,7 @@ class Controller {
       glitch_run_.fill(0);
       zero_run_.fill(0);
       since_accepted_.fill(0);
+      speed_unknown_.fill(false);
     }
     return r;
   }
@@ -311,10 +312,11 @@ class Controller {
         // re-references the joint instead of being judged against it.
         // (modular difference from the last accepted reading: exact across any gap shorter
         // than half the counter range).
-        enc.update(in.encoder_raw[j], 1u + since_accepted_[j]);
+        enc.rereference(in.encoder_raw[j]);
         since_accepted_[j] = 0;
         glitch_run_[j] = 0;
         zero_run_[j] = 0;
+        speed_unknown_[j] = true;
         rereferenced = true;
       } else {
         // Ticks since the last accepted reading of this joint (more after coasting).
@@ -324,8 +326,12 @@ class Controller {
         const std::int64_t change = total - expected;
         const std::int64_t max_change =
             static_cast<std::int64_t>(config_.max_step_change_counts[j]) * ticks * ticks;
-        const bool glitch =
-            first_read_done_ && max_change > 0 && (change > max_change || -change > max_change);
+        // The step is judged against the last speed; the first reading after a re-reference has
+        // none to be judged against (a true reading after a long gap is not a glitch: it would
+        // latch kEncoderInvalid, category 0, and drop the arm), so it sets the speed, and an
+        // impossible step still trips the velocity limit below.
+        const bool glitch = first_read_done_ && !speed_unknown_[j] && max_change > 0 &&
+                            (change > max_change || -change > max_change);
         if (glitch) {
           enc.coast();
           ++since_accepted_[j];
@@ -335,6 +341,7 @@ class Controller {
         } else {
           glitch_run_[j] = 0;
           since_accepted_[j] = 0;
+          speed_unknown_[j] = false;
           // Stuck: exact zero steps right after a step of a moving joint.
           if (total == 0) {
             if (zero_run_[j] == 0u)
@@ -657,6 +664,7 @@ class Controller {
       Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1>::Zero();
   std::array<std::uint32_t, kNumJoints> glitch_run_{};
   std::array<std::uint32_t, kNumJoints> since_accepted_{};  // coasted ticks per joint
+  std::array<bool, kNumJoints> speed_unknown_{};  // re-referenced after a gap, no speed yet
   std::array<std::uint32_t, kNumJoints> zero_run_{};
   std::array<std::int32_t, kNumJoints> moving_step_{};
   bool first_read_done_ = false;

@@ -63,6 +63,13 @@ class JointEncoder {
     position_counts_ = fresh_position_;
     last_step_ = ticks <= 1u ? total : total / static_cast<std::int32_t>(ticks);
   }
+  // Accepts a reading after a gap longer than the watchdog: the position becomes exact again,
+  // but the speed is unknown (the mean over the gap says nothing of the speed now: a drive's
+  // quick stop may have stopped the joint meanwhile), so it is zero until the next reading.
+  void rereference(std::uint32_t raw) {
+    update(raw, 1u);
+    last_step_ = 0;
+  }
   // No (trusted) reading this tick: advance one tick at the last speed, so a glitch or a lost
   // frame leaves no spike in the position nor in its differences.
   void coast() { position_counts_ += last_step_; }
