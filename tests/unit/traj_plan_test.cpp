@@ -1,12 +1,15 @@
 // Teach-point files and the whole-plan check (host_sim planner): the paper's gate path
 // p3 → p7 → p8 → p5 planned and checked, and every kind of bad input refused with a message
-// that names it.
+// that names it; spreadsheet exports (byte-order mark, quotes) read, 100 000 rows in linear time.
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
+#include <fstream>
 #include <memory>
 #include <string>
 #include <thread>
@@ -157,6 +160,277 @@ TEST(TrajTeachPoints, UnknownNameInThePathIsNamed) {
   EXPECT_EQ(ffdrive::sim::plan_path(tp, {}, PlanOptions{}, q).error, PlanError::kBadPath);
   EXPECT_EQ(ffdrive::sim::plan_path(tp, {"p3", "p3"}, PlanOptions{}, q).error,
             PlanError::kDegenerateMove);
+}
+
+// Two of Table 2's points as a plain file: what every spreadsheet spelling must read as.
+const std::string kPlainGate = std::string(ffdrive::sim::kTeachPointsHeader) +
+                               "\n"
+                               "p3,264.31,285.5,-54.50,73.09,-8.18,176.7\n"
+                               "p5,385.91,-49.44,-54.54,18.59,-8.17,176.7\n";
+
+void expect_same_points(const TeachPoints& a, const TeachPoints& b) {
+  ASSERT_EQ(a.points.size(), b.points.size());
+  for (std::size_t i = 0; i < a.points.size(); ++i) {
+    const auto& p = a.points[i];
+    const auto& q = b.points[i];
+    EXPECT_EQ(p.name, q.name) << i;
+    EXPECT_EQ(p.x_mm, q.x_mm) << p.name;
+    EXPECT_EQ(p.y_mm, q.y_mm) << p.name;
+    EXPECT_EQ(p.z_mm, q.z_mm) << p.name;
+    EXPECT_EQ(p.alpha_deg, q.alpha_deg) << p.name;
+    EXPECT_EQ(p.beta_deg, q.beta_deg) << p.name;
+    EXPECT_EQ(p.gamma_deg, q.gamma_deg) << p.name;
+    EXPECT_EQ(p.line, q.line) << p.name;
+  }
+}
+
+// Every byte of a message a terminal shows as itself (no byte-order mark, no no-break space).
+bool all_printable_ascii(const std::string& s) {
+  return std::all_of(s.begin(), s.end(), [](char c) {
+    const auto b = static_cast<unsigned char>(c);
+    return b >= 0x20 && b < 0x7F;
+  });
+}
+
+// A sentinel `out`: a refusal must leave it exactly so.
+TeachPoints untouched() {
+  TeachPoints tp;
+  tp.source = "untouched";
+  tp.points.push_back({});
+  tp.points.back().name = "keep";
+  return tp;
+}
+
+void expect_untouched(const TeachPoints& tp) {
+  EXPECT_EQ(tp.source, "untouched") << "output kept on refusal";
+  ASSERT_EQ(tp.points.size(), 1u) << "output kept on refusal";
+  EXPECT_EQ(tp.points[0].name, "keep");
+}
+
+TEST(TrajTeachPoints, Utf8ByteOrderMarkIsAccepted) {
+  TeachPoints plain;
+  ASSERT_TRUE(ffdrive::sim::parse_teach_points(kPlainGate, "plain.csv", plain).ok());
+  ASSERT_EQ(plain.points.size(), 2u);
+  TeachPoints bom;
+  const TeachError e =
+      ffdrive::sim::parse_teach_points("\xEF\xBB\xBF" + kPlainGate, "bom.csv", bom);
+  ASSERT_TRUE(e.ok()) << e.what();
+  expect_same_points(bom, plain);
+  // Before a leading comment too (the mark belongs to the file, not to the header line).
+  TeachPoints commented;
+  ASSERT_TRUE(
+      ffdrive::sim::parse_teach_points("\xEF\xBB\xBF# taught\n" + kPlainGate, "c.csv", commented)
+          .ok());
+  ASSERT_EQ(commented.points.size(), 2u);
+  EXPECT_EQ(commented.points[0].line, 3);
+  // A UTF-16 file is named as such instead of failing on its header.
+  TeachPoints u16 = untouched();
+  const TeachError e16 =
+      ffdrive::sim::parse_teach_points(std::string("\xFF\xFEn\0a\0", 6), "u16.csv", u16);
+  EXPECT_EQ(e16.code, TeachErrorCode::kBadHeader);
+  EXPECT_TRUE(contains(e16.what(), "UTF-16")) << e16.what();
+  EXPECT_TRUE(all_printable_ascii(e16.what())) << e16.what();
+  expect_untouched(u16);
+}
+
+TEST(TrajTeachPoints, QuotedNamesAndNumbersAreAccepted) {
+  TeachPoints plain;
+  ASSERT_TRUE(ffdrive::sim::parse_teach_points(kPlainGate, "plain.csv", plain).ok());
+  // As a spreadsheet saves it: byte-order mark, CRLF, the header and every field quoted; and as a
+  // hand edit of it: quotes on some fields, spaces around and inside them.
+  const std::string exported =
+      "\xEF\xBB\xBF\"name\",\"x_mm\",\"y_mm\",\"z_mm\",\"alpha_deg\",\"beta_deg\",\"gamma_deg\"\r\n"
+      "\"p3\",\"264.31\",\"285.5\",\"-54.50\",\"73.09\",\"-8.18\",\"176.7\"\r\n"
+      " \"p5\" , 385.91,\" -49.44 \",-54.54 ,\"18.59\",  \"-8.17\"  ,176.7\r\n";
+  TeachPoints quoted;
+  const TeachError e = ffdrive::sim::parse_teach_points(exported, "export.csv", quoted);
+  ASSERT_TRUE(e.ok()) << e.what();
+  expect_same_points(quoted, plain);
+  // A comma inside quotes is text (a decimal comma), so the row keeps its 7 columns and the
+  // field is named; "" is an empty field.
+  const std::string h = std::string(ffdrive::sim::kTeachPointsHeader) + "\n";
+  struct Case {
+    std::string row;
+    TeachErrorCode code;
+    std::string field;
+    std::string says;
+  };
+  const Case cases[] = {
+      {"p,\"264,31\",2,3,4,5,6", TeachErrorCode::kNotANumber, "x_mm", "'264,31'"},
+      {"p,1,\"\",3,4,5,6", TeachErrorCode::kNotANumber, "y_mm", "''"},
+      {"\"\",1,2,3,4,5,6", TeachErrorCode::kBadName, "name", "''"},
+      {"\"p3\",1,2,3,4,5,6\n\"p3\",1,2,3,4,5,6", TeachErrorCode::kDuplicateName, "name", "p3"},
+  };
+  for (const Case& c : cases) {
+    TeachPoints t = untouched();
+    const TeachError ce = ffdrive::sim::parse_teach_points(h + c.row + "\n", "inline.csv", t);
+    EXPECT_EQ(ce.code, c.code) << c.row << " -> " << ce.what();
+    EXPECT_EQ(ce.field, c.field) << c.row;
+    EXPECT_TRUE(contains(ce.what(), c.says)) << ce.what();
+    expect_untouched(t);
+  }
+  // Quoted and unquoted spellings of one name are one name.
+  TeachPoints t = untouched();
+  const TeachError dup =
+      ffdrive::sim::parse_teach_points(h + "p3,1,2,3,4,5,6\n\"p3\",1,2,3,4,5,6\n", "d.csv", t);
+  EXPECT_EQ(dup.code, TeachErrorCode::kDuplicateName) << dup.what();
+  expect_untouched(t);
+}
+
+TEST(TrajTeachPoints, UnbalancedQuoteIsRefused) {
+  const std::string h = std::string(ffdrive::sim::kTeachPointsHeader) + "\n";
+  struct Case {
+    std::string row;
+    std::string field;
+    std::string says;
+  };
+  const Case cases[] = {
+      {"\"p3,1,2,3,4,5,6", "name", "no closing quote"},
+      {"p3\",1,2,3,4,5,6", "name", "a quote inside"},
+      {"p\"3,1,2,3,4,5,6", "name", "a quote inside"},
+      {"p3,\"1.5,2,3,4,5,6", "x_mm", "no closing quote"},
+      {"p3,\"1.5\"0,2,3,4,5,6", "x_mm", "text after the closing quote"},
+      {"p3,1,2,3,4,5,\"6", "gamma_deg", "no closing quote"},
+      {"p3,1,2,3,4,5,6\"", "gamma_deg", "a quote inside"},
+  };
+  for (const Case& c : cases) {
+    TeachPoints t = untouched();
+    const TeachError e = ffdrive::sim::parse_teach_points(h + c.row + "\r\n", "inline.csv", t);
+    EXPECT_EQ(e.code, TeachErrorCode::kBadQuote) << c.row << " -> " << e.what();
+    EXPECT_EQ(e.field, c.field) << c.row;
+    EXPECT_EQ(e.line, 2) << c.row;
+    const std::string msg = e.what();
+    EXPECT_TRUE(contains(msg, "inline.csv:2: field '" + c.field + "': unbalanced quote")) << msg;
+    EXPECT_TRUE(contains(msg, c.says)) << msg;
+    expect_untouched(t);
+  }
+}
+
+TEST(TrajTeachPoints, HeaderMismatchShowsInvisibleBytes) {
+  const std::string rows = "p3,1,2,3,4,5,6\n";
+  struct Case {
+    std::string header;  // as the file has it
+    std::string shown;   // what the message must show of it
+  };
+  const Case cases[] = {
+      // A second byte-order mark (a file saved twice): the first is dropped, the second shown.
+      {"\xEF\xBB\xBF\xEF\xBB\xBF" + std::string(ffdrive::sim::kTeachPointsHeader),
+       "found '\\xEF\\xBB\\xBFname,x_mm,"},
+      // A no-break space after a column name, as a word processor types it.
+      {"name,x_mm\xC2\xA0,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg",
+       "column 2 is 'x_mm\\xC2\\xA0', expected 'x_mm'"},
+      // A zero-width space before a column, and a control byte.
+      {"name,x_mm,\xE2\x80\x8By_mm,z_mm,alpha_deg,beta_deg,gamma_deg\x01",
+       "found 'name,x_mm,\\xE2\\x80\\x8By_mm,z_mm,alpha_deg,beta_deg,gamma_deg\\x01'"},
+      // A backslash is escaped too, so "\xC2" typed in the file cannot pass for the byte.
+      {"name,x_mm\\xC2,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg", "x_mm\\x5CxC2"},
+  };
+  for (const Case& c : cases) {
+    TeachPoints t = untouched();
+    const TeachError e = ffdrive::sim::parse_teach_points(c.header + "\n" + rows, "h.csv", t);
+    EXPECT_EQ(e.code, TeachErrorCode::kBadHeader) << e.what();
+    EXPECT_EQ(e.line, 1);
+    const std::string msg = e.what();
+    EXPECT_TRUE(contains(
+        msg, "expected the header '" + std::string(ffdrive::sim::kTeachPointsHeader) + "'"))
+        << msg;
+    EXPECT_TRUE(contains(msg, c.shown)) << msg;
+    EXPECT_TRUE(all_printable_ascii(msg)) << msg;
+    // The found header never prints as the expected one.
+    EXPECT_FALSE(contains(msg, "found '" + std::string(ffdrive::sim::kTeachPointsHeader) + "'"))
+        << msg;
+    expect_untouched(t);
+  }
+}
+
+// n rows p0 .. p(n-1), all distinct, as a file of the given rows would hold them.
+std::string many_rows(std::size_t n) {
+  std::string s = std::string(ffdrive::sim::kTeachPointsHeader) + "\n";
+  s.reserve(n * 64);
+  char row[128];
+  for (std::size_t i = 0; i < n; ++i) {
+    const double k = static_cast<double>(i % 1000);
+    std::snprintf(row, sizeof row, "p%zu,%.3f,%.3f,%.2f,%.2f,%.2f,%.1f\n", i, 200.0 + 0.1 * k,
+                  -100.0 + 0.2 * k, 50.0 + 0.05 * k, 0.01 * k, -0.02 * k, 170.0 + 0.001 * k);
+    s += row;
+  }
+  return s;
+}
+
+std::string write_temp(const std::string& name, const std::string& text) {
+  const std::string path = testing::TempDir() + name;
+  std::ofstream(path, std::ios::binary) << text;
+  return path;
+}
+
+TEST(TrajTeachPoints, HundredThousandRowsLoadInLinearTime) {
+  const std::size_t n = ffdrive::sim::kMaxTeachPoints;
+  ASSERT_EQ(n, 100000u);
+  const std::string text = many_rows(n);
+  const std::string path = write_temp("ffdrive_teach_100k.csv", text);
+  TeachPoints tp;
+  // Wall time, and the process's CPU time, which other jobs on the machine do not inflate.
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::clock_t c0 = std::clock();
+  const TeachError e = ffdrive::sim::load_teach_points(path, tp);
+  const double cpu_s = static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
+  const double load_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::printf("[ timing   ] load_teach_points, %zu rows (%zu bytes): %.1f ms wall, %.1f ms CPU\n",
+              n, text.size(), 1e3 * load_s, 1e3 * cpu_s);
+  std::remove(path.c_str());
+  ASSERT_TRUE(e.ok()) << e.what();
+  ASSERT_EQ(tp.points.size(), n);
+  EXPECT_EQ(tp.points.back().name, "p99999");
+  EXPECT_EQ(tp.points.back().line, 100001);
+  EXPECT_EQ(tp.points.back().x_mm, 299.9);  // written as 299.900
+  // A guard against the quadratic duplicate check (86 s for these rows), not a benchmark.
+  EXPECT_LT(load_s, 2.0);
+
+  // The same rows with the last one renamed to the first: found, both lines named.
+  std::string dup = text;
+  const std::size_t last = dup.rfind("\np99999,");
+  ASSERT_NE(last, std::string::npos);
+  dup.replace(last + 1, 6, "p0");
+  TeachPoints t = untouched();
+  const auto t1 = std::chrono::steady_clock::now();
+  const TeachError d = ffdrive::sim::parse_teach_points(dup, "dup.csv", t);
+  const double dup_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  EXPECT_EQ(d.code, TeachErrorCode::kDuplicateName) << d.what();
+  EXPECT_EQ(d.line, 100001);
+  EXPECT_EQ(d.field, "name");
+  const std::string msg = d.what();
+  EXPECT_TRUE(contains(msg, "dup.csv:100001: field 'name': duplicate point 'p0'")) << msg;
+  EXPECT_TRUE(contains(msg, "first defined on line 2, again on line 100001")) << msg;
+  EXPECT_LT(dup_s, 2.0);
+  expect_untouched(t);
+
+  // An unknown path name lists a few of the 100 000 names, not all of them.
+  const TeachError u = ffdrive::sim::check_path_names(tp, {"p0", "nowhere"});
+  EXPECT_EQ(u.code, TeachErrorCode::kUnknownName);
+  EXPECT_TRUE(contains(u.message, "unknown point 'nowhere' (the file defines p0, p1,"))
+      << u.message;
+  EXPECT_TRUE(contains(u.message, "p19 and 99980 more)")) << u.message;
+  EXPECT_LT(u.message.size(), 400u);
+}
+
+TEST(TrajTeachPoints, MoreThanTheLimitIsRefused) {
+  const std::string text = many_rows(ffdrive::sim::kMaxTeachPoints + 1);
+  const std::string path = write_temp("ffdrive_teach_100001.csv", text);
+  TeachPoints t = untouched();
+  const TeachError e = ffdrive::sim::load_teach_points(path, t);
+  std::remove(path.c_str());
+  EXPECT_EQ(e.code, TeachErrorCode::kTooManyRows) << e.what();
+  EXPECT_EQ(e.line, 100002);  // the header is line 1
+  const std::string msg = e.what();
+  EXPECT_TRUE(contains(msg, "ffdrive_teach_100001.csv:100002: more than 100000 points")) << msg;
+  expect_untouched(t);
+  // The limit counts points, not lines: comments and blank lines are free.
+  TeachPoints ok;
+  const TeachError c = ffdrive::sim::parse_teach_points(
+      "# many\n\n" + many_rows(ffdrive::sim::kMaxTeachPoints) + "\n# end\n", "c.csv", ok);
+  EXPECT_TRUE(c.ok()) << c.what();
+  EXPECT_EQ(ok.points.size(), ffdrive::sim::kMaxTeachPoints);
 }
 
 // The joint queue of the gate path, planned once for the tests below.

@@ -5,11 +5,15 @@
 //   p3,264.31,285.5,-54.50,73.09,-8.18,176.7
 //
 // Position of the tool centre in the base frame 0 (mm), orientation as Table 2's Euler angles
-// (degrees, R = Rz(alpha) Ry(beta) Rx(gamma), robot/ik.hpp). Blank lines and lines starting
-// with '#' are skipped; fields may be padded with spaces; CRLF line ends are accepted.
+// (degrees, R = Rz(alpha) Ry(beta) Rx(gamma), robot/ik.hpp). Accepted as spreadsheets write it:
+// a UTF-8 byte-order mark at the start, CRLF line ends, fields padded with spaces, fields (the
+// header's too) in double quotes ("p3","264.31"; a doubled "" inside is a quote). Blank lines
+// and lines starting with '#' are skipped. At most kMaxTeachPoints (100 000) points per file:
+// a bound on memory and time (100 000 rows, 4.6 MB, load in about 0.3 s; docs/trajectory.md).
 // Every refusal names the file, the line and the field: a wrong column count, a field that is
-// not a finite number, an empty, malformed or duplicate name, a wrong header, an empty file;
-// a path naming a point the file does not define.
+// not a finite number, an unbalanced quote, an empty, malformed or duplicate name (both lines
+// named), a wrong header (invisible bytes shown as \xNN), an empty file, more than
+// kMaxTeachPoints points, a UTF-16 file; a path naming a point the file does not define.
 
 #include <cstddef>
 #include <string>
@@ -49,6 +53,8 @@ enum class TeachErrorCode {
   kDuplicateName,
   kUnknownName,
   kEmptyPath,
+  kBadQuote,     // a field with an unbalanced quote
+  kTooManyRows,  // more than kMaxTeachPoints points
 };
 
 struct TeachError {
@@ -66,6 +72,9 @@ struct TeachError {
 // The exact header line the reader expects.
 inline constexpr std::string_view kTeachPointsHeader =
     "name,x_mm,y_mm,z_mm,alpha_deg,beta_deg,gamma_deg";
+
+// The most points one file may define; one more is refused with kTooManyRows.
+inline constexpr std::size_t kMaxTeachPoints = 100000;
 
 // Reads a teach-point file; `out` is replaced only on success.
 TeachError load_teach_points(const std::string& path, TeachPoints& out);
