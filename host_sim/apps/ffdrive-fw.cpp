@@ -71,8 +71,8 @@ int fail(const std::string& msg) {
   return 2;
 }
 
-// Stage timers in real time: nanoseconds of the monotonic clock (the budget is 500 µs).
-// The stage timers in real time: nanoseconds without a system call (sim::fast_ns).
+// Stage timers in real time: nanoseconds (the budget is 500 µs), without a system call
+// (sim::fast_ns).
 struct NsCycles {
   std::uint32_t cycle_count() { return static_cast<std::uint32_t>(sim::fast_ns()); }
 };

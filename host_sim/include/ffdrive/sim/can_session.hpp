@@ -205,10 +205,7 @@ class FirmwareSession {
     can::Frame f;
     if (can::encode(can::Nmt{can::kNmtStop, 0}, f) != can::Reject::kNone)
       return false;
-    const bool sent = port_.send(to_hal(f)) == hal::CanStatus::kOk;
-    if (!sent)
-      ++stats_.send_failures;
-    return sent;
+    return send(f);
   }
 
   void handle(const can::Frame& f) {
@@ -321,9 +318,11 @@ class FirmwareSession {
     return c;
   }
 
-  void send(const can::Frame& f) {
-    if (port_.send(to_hal(f)) != hal::CanStatus::kOk)
-      ++stats_.send_failures;
+  bool send(const can::Frame& f) {
+    if (port_.send(to_hal(f)) == hal::CanStatus::kOk)
+      return true;
+    ++stats_.send_failures;
+    return false;
   }
 
   void send_heartbeat(std::uint8_t state) {
