@@ -4,6 +4,25 @@
 #   host_sim/apps/<name>.cpp    -> executable <name> (ffdrive-sim, ffdrive-plant, ...)
 find_package(Simbody REQUIRED)
 
+# CLI11 (header-only) parses the programs' command lines (ffdrive/sim/cli.hpp). Host only:
+# nothing under firmware/ includes it.
+find_path(FFDRIVE_CLI11_DIR CLI/CLI.hpp)
+if(NOT FFDRIVE_CLI11_DIR)
+  message(FATAL_ERROR "CLI11 not found (no CLI/CLI.hpp on the include path): install the Debian "
+                      "package libcli11-dev (scripts/install-deps.sh does)")
+endif()
+
+# The commit of the build (--version, report.md): written at every build by cmake/commit.cmake,
+# rewritten only when it changed, into a library of its own so only that file recompiles.
+set(FFDRIVE_COMMIT_CPP ${CMAKE_CURRENT_BINARY_DIR}/generated/build_commit.cpp)
+set(_commit_cmd ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUT=${FFDRIVE_COMMIT_CPP}
+                -P ${PROJECT_SOURCE_DIR}/cmake/commit.cmake)
+execute_process(COMMAND ${_commit_cmd})
+add_custom_target(ffdrive_commit_stamp COMMAND ${_commit_cmd} BYPRODUCTS ${FFDRIVE_COMMIT_CPP}
+                  VERBATIM)
+add_library(ffdrive_build_commit STATIC ${FFDRIVE_COMMIT_CPP})
+add_dependencies(ffdrive_build_commit ffdrive_commit_stamp)
+
 file(GLOB FFDRIVE_SIM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 ffdrive_simbody_sources_cxx17(${FFDRIVE_SIM_SOURCES})
 if(FFDRIVE_SIM_SOURCES)
@@ -21,7 +40,9 @@ else()
   ffdrive_strict_warnings(ffdrive_sim_lib)
 endif()
 target_include_directories(ffdrive_sim_lib ${_scope} ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(ffdrive_sim_lib ${_scope} ffdrive_core ffdrive_hal_host ${Simbody_LIBRARIES})
+target_link_libraries(ffdrive_sim_lib ${_scope} ffdrive_core ffdrive_hal_host ${Simbody_LIBRARIES}
+                      ffdrive_build_commit)
+target_include_directories(ffdrive_sim_lib SYSTEM ${_scope} ${FFDRIVE_CLI11_DIR})
 target_include_directories(ffdrive_sim_lib SYSTEM ${_scope} ${Simbody_INCLUDE_DIR})
 
 file(GLOB FFDRIVE_APPS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/apps/*.cpp)

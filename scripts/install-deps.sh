@@ -7,6 +7,7 @@ packages=(
   build-essential cmake ninja-build
   libeigen3-dev            # the only dependency of the target build
   libsimbody-dev           # host plant
+  libcli11-dev             # the host programs' command lines (header-only)
   libgtest-dev libgmock-dev libbenchmark-dev
   liborocos-kdl-dev        # benchmark baseline
   gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib binutils-arm-none-eabi
