@@ -2,11 +2,10 @@
 // plant, next tick. Deterministic: no clock, no threads, seeded plant.
 #include "ffdrive/sim/experiment.hpp"
 
-#include <cstdio>
-
 #include "ffdrive/control/controller.hpp"
 #include "ffdrive/control/setup.hpp"
 #include "ffdrive/hal/inproc.hpp"
+#include "ffdrive/sim/progress.hpp"
 
 namespace ffdrive::sim {
 
@@ -120,14 +119,20 @@ ExperimentResult run(const std::vector<JointVec<double>>& q_points, const Experi
   const auto settle_ticks = static_cast<int>(cfg.settle_s / kTick_s + 0.5);
   const auto after_ticks = static_cast<int>(cfg.after_stop_s / kTick_s + 0.5);
   res.log.reserve(q_points.size() + static_cast<std::size_t>(settle_ticks + after_ticks) + 8);
+  // One row per tick: boot, rest, the points (+2 to reach the hold), the hold after the stop.
+  Progress progress(control::to_string(cfg.method),
+                    q_points.size() + static_cast<std::size_t>(settle_ticks + after_ticks) + 3,
+                    cfg.progress);
 
   step();  // boot -> disabled on the first valid encoder read
   if (ctrl.enable() != control::Refusal::kNone) {
     res.message = "enable refused";
     return res;
   }
-  for (int i = 0; i < settle_ticks; ++i)
+  for (int i = 0; i < settle_ticks; ++i) {
     step();
+    progress.update(res.log.size());
+  }
 
   std::size_t next = 0;
   auto feed = [&]() {
@@ -153,23 +158,20 @@ ExperimentResult run(const std::vector<JointVec<double>>& q_points, const Experi
     res.message = std::string("start refused: ") + control::to_string(r);
     return res;
   }
-  const std::size_t total = q_points.size() + 2;
-  std::size_t k = 0;
   while (ctrl.state() == control::State::kTracking) {
     step();
     feed();
-    if (cfg.progress && (++k % 500 == 0 || k == total)) {
-      std::fprintf(stderr, "\r  %-8s tick %6zu / %zu", control::to_string(cfg.method), k, total);
-    }
+    progress.update(res.log.size());
   }
-  if (cfg.progress)
-    std::fprintf(stderr, "\n");
   res.completed = ctrl.state() == control::State::kHolding;
   if (!res.completed) {
     res.message = std::string("trajectory ended in state ") + control::to_string(ctrl.state());
   }
-  for (int i = 0; i < after_ticks; ++i)
+  for (int i = 0; i < after_ticks; ++i) {
     step();
+    progress.update(res.log.size());
+  }
+  progress.finish(res.log.size());
   res.final_status = status_to_double(ctrl.status());
   return res;
 }

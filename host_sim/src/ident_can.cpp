@@ -6,6 +6,7 @@
 #include "ffdrive/sim/can_session.hpp"
 #include "ffdrive/sim/can_setup.hpp"
 #include "ffdrive/sim/ident.hpp"
+#include "ffdrive/sim/progress.hpp"
 
 namespace ffdrive::sim {
 
@@ -38,13 +39,13 @@ IdentData run_points_over_can(const std::string& ifname,
 
   LockstepStats ls;
   std::string err;
-  bool ran =
-      run_lockstep(port, session, 5'000'000'000ull, ls, err, [&](const FirmwareSession<double>& s) {
-        if (opt.progress && s.tick() % 1000u == 0u)
-          std::fprintf(stderr, "\r  tick %u", s.tick());
-      });
-  if (opt.progress)
-    std::fprintf(stderr, "\n");
+  // The session's ticks: the points plus its rest before and after the motion.
+  const auto expected_ticks = static_cast<std::size_t>(
+      static_cast<double>(points.size()) + (sc.settle_s + sc.after_stop_s) / kTick_s + 0.5);
+  Progress progress("data run over " + ifname, expected_ticks, opt.progress);
+  bool ran = run_lockstep(port, session, 5'000'000'000ull, ls, err,
+                          [&](const FirmwareSession<double>& s) { progress.update(s.tick()); });
+  progress.finish(session.tick());
   if (ran && !stop_until_sent(port, session, 2'000'000'000ull)) {
     ran = false;
     err = "the NMT stop that ends the run did not go out within 2 s (port refused it)";
