@@ -448,6 +448,9 @@ std::string report_markdown(const ReportInput& in) {
   r += "Plots: `encoders_start.png` (Fig. 6), `tracking_error.png` (Fig. 7), `tool_accel.png` "
        "(Fig. 8), `tool_accel_after_stop.png` (Fig. 9), `base_accel.png` (Fig. 10), made by "
        "`scripts/plot_report.py` from the CSVs.\n";
+  if (!in.record.command.empty()) {
+    r += "\n" + run_record_markdown(in.record);
+  }
   return r;
 }
 

@@ -10,6 +10,7 @@
 #include "ffdrive/robot/description.hpp"
 #include "ffdrive/sim/metrics.hpp"
 #include "ffdrive/sim/plant.hpp"
+#include "ffdrive/sim/run_record.hpp"
 
 namespace ffdrive::sim {
 
@@ -24,6 +25,9 @@ struct ReportInput {
   // Markdown section from the program comparing controller models (nominal / identified / plant
   // truth, docs/identification.md §7); placed after the parameter tables when non-empty.
   std::string model_comparison;
+  // The command, commit, inputs and files of the run (the report's last section, "Reproduce this
+  // run"); left out when record.command is empty.
+  RunRecord record;
 };
 
 std::string report_markdown(const ReportInput& in);
