@@ -16,7 +16,9 @@ args=("$@")
 for ((i = 0; i < ${#args[@]}; i++)); do
   case "${args[i]}" in
     --seed) seed="${args[i + 1]:-1}" ;;
+    --seed=*) seed="${args[i]#--seed=}" ;;
     --payload-kg) payload="${args[i + 1]:-3}" ;;
+    --payload-kg=*) payload="${args[i]#--payload-kg=}" ;;
   esac
 done
 
@@ -46,6 +48,7 @@ else
   echo "$stamp" > "$ident/stamp"
 fi
 
+# --out explicitly: a hand run of ffdrive-sim writes elsewhere (its default, build/sim-run).
 build/host/host_sim/ffdrive-sim --method all --params "$ident/params.ffp" --out "$out" "$@"
 # Debian's python3 carries numpy and matplotlib (a python3 earlier on PATH may not).
 /usr/bin/python3 scripts/plot_report.py "$out"

@@ -3,8 +3,9 @@
 
 Usage: /usr/bin/python3 scripts/plot_report.py DIR [--methods pd,gravity,complete]
 
-Reads DIR/<method>.csv (written by ffdrive::sim::write_csv, one row per 1 ms tick) and writes
-into DIR:
+Reads DIR/manifest.json (written by ffdrive-sim) and only the files it lists: each method's CSV
+(ffdrive::sim::write_csv, one row per 1 ms tick), checked against the manifest's size and CRC-32.
+Any other file in DIR is reported as a stray (not from that run). Writes into DIR:
   encoders_start.png         Fig. 6: measured motor-encoder angle vs reference at the start
   tracking_error.png         Fig. 7: tracking error per motor, gravity vs complete
   tool_accel.png             Fig. 8: tool acceleration (gravity removed, low-passed) + composite
@@ -14,8 +15,10 @@ The filtered columns come from the C++ side (metrics.hpp), so plots and metrics.
 Debian's /usr/bin/python3 has numpy and matplotlib.
 """
 import argparse
+import json
 import os
 import sys
+import zlib
 
 import matplotlib
 
@@ -169,18 +172,63 @@ def fig10_base(runs, out_dir):
     save(fig, out_dir, "base_accel.png")
 
 
+PLOTS = ("encoders_start.png", "tracking_error.png", "tool_accel.png",
+         "tool_accel_after_stop.png", "base_accel.png")
+
+
+def crc32_of(path):
+    crc = 0
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            crc = zlib.crc32(block, crc)
+    return crc
+
+
+def read_manifest(out_dir):
+    """The files of the run (manifest.json), each checked; warns about any other file."""
+    path = os.path.join(out_dir, "manifest.json")
+    try:
+        with open(path) as f:
+            manifest = json.load(f)
+    except (OSError, ValueError) as e:
+        print("plot_report: error: %s: %s (written by ffdrive-sim)" % (path, e), file=sys.stderr)
+        return None
+    files = manifest.get("files", [])
+    for entry in files:
+        p = os.path.join(out_dir, entry["name"])
+        if not os.path.isfile(p):
+            print("plot_report: error: %s is in the manifest but missing" % p, file=sys.stderr)
+            return None
+        size, crc = os.path.getsize(p), "0x%08x" % crc32_of(p)
+        if size != entry["bytes"] or crc != entry["crc32"]:
+            print("plot_report: error: %s changed since the run (%d bytes, CRC-32 %s; the "
+                  "manifest says %d, %s)" % (p, size, crc, entry["bytes"], entry["crc32"]),
+                  file=sys.stderr)
+            return None
+    known = {e["name"] for e in files} | {"manifest.json"} | set(PLOTS)
+    for name in sorted(os.listdir(out_dir)):
+        if name not in known and os.path.isfile(os.path.join(out_dir, name)):
+            print("plot_report: warning: %s is not a file of this run (not in manifest.json); "
+                  "not read" % os.path.join(out_dir, name), file=sys.stderr)
+    return files
+
+
 def main(argv):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("dir")
     p.add_argument("--methods", default="pd,gravity,complete")
     args = p.parse_args(argv)
+    files = read_manifest(args.dir)
+    if files is None:
+        return 1
+    csvs = {e["method"]: e["name"] for e in files if e.get("kind") == "csv"}
     runs = {}
     for name in args.methods.split(","):
-        path = os.path.join(args.dir, name + ".csv")
-        if os.path.exists(path):
-            runs[name] = load(path)
+        if name in csvs:
+            runs[name] = load(os.path.join(args.dir, csvs[name]))
     if not runs:
-        print("plot_report: no <method>.csv in", args.dir, file=sys.stderr)
+        print("plot_report: no CSV of %s in %s/manifest.json" % (args.methods, args.dir),
+              file=sys.stderr)
         return 1
     fig6_encoders_start(runs, args.dir)
     fig7_tracking_error(runs, args.dir)
