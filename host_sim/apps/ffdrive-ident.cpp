@@ -8,16 +8,15 @@
 //   ffdrive-ident validate --params FILE --out DIR     held-out gate path -> DIR/validation.json
 //   ffdrive-ident header   --params FILE --out FILE.hpp   the target build's compiled-in file
 //   ffdrive-ident all      --out DIR                   all of the above in DIR
-#include <cerrno>
+// Each sub-command has its own --help; every input is read before an output is written.
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
-#include <map>
 #include <string>
 #include <vector>
 
 #include "ffdrive/sim/base_params.hpp"
+#include "ffdrive/sim/cli.hpp"
 #include "ffdrive/sim/experiment.hpp"
 #include "ffdrive/sim/ident.hpp"
 #include "ffdrive/sim/ident_io.hpp"
@@ -26,113 +25,61 @@
 #include "ffdrive/sim/teach_points.hpp"
 
 using namespace ffdrive;
+namespace cli = ffdrive::sim::cli;
 
 namespace {
 
 constexpr double kRadToDeg = 180.0 / 3.14159265358979323846;
 
-void usage(std::FILE* f) {
-  std::fprintf(
-      f,
-      "usage: ffdrive-ident COMMAND [options]\n"
-      "commands:\n"
-      "  excite   --out FILE [--harmonics H] [--base-hz F] [--periods P] [--iterations N]\n"
-      "           [--seed N]          optimise a Fourier excitation (lowest cond of the\n"
-      "                               column-scaled base regressor), write its coefficients\n"
-      "  run      --excitation FILE --out FILE [--seed N] [--payload-kg KG]\n"
-      "           [--method gravity|complete] [--torque-noise F] [--can IF]\n"
-      "                               run it on the plant, log encoders and torque at 1 kHz;\n"
-      "                               --can IF: over SocketCAN (lockstep) against\n"
-      "                               `ffdrive-plant --can IF --torque-actual --excitation\n"
-      "                               FILE [--seed N]`, the torque from its TPDO2 0x281\n"
-      "  identify --data FILE --out DIR [--cutoff-hz F] [--decimation N] [--truth-seed N]\n"
-      "           [--payload-kg KG] [--excitation FILE]\n"
-      "                               WLS of the base parameters + friction + offsets;\n"
-      "                               writes DIR/params.ffp, identification.{json,md}\n"
-      "  validate --params FILE --out DIR [--seed N] [--payload-kg KG] [--cutoff-hz F]\n"
-      "           [--no-tracking]\n"
-      "                               held-out gate path: torque prediction error per joint\n"
-      "                               and tracking with nominal/identified/true models;\n"
-      "                               writes DIR/validation.json\n"
-      "  header   --params FILE --out FILE.hpp\n"
-      "                               the generated header the target build compiles in\n"
-      "  all      --out DIR [--seed N] [--iterations N]   excite, run, identify, validate\n"
-      "--seed is the plant's (its perturbed 'true' parameters and noise), as in ffdrive-sim.\n");
-}
+const char* const kProgram = "ffdrive-ident";
 
 int fail(const std::string& msg) {
-  std::fprintf(stderr, "ffdrive-ident: error: %s\n", msg.c_str());
-  return 2;
+  return cli::fail(kProgram, msg);
 }
 
-// Options as name -> value; flags without value map to "".
-struct Args {
-  std::map<std::string, std::string> values;
-  bool has(const std::string& k) const { return values.count(k) != 0; }
-  std::string get(const std::string& k, const std::string& dflt = "") const {
-    const auto it = values.find(k);
-    return it == values.end() ? dflt : it->second;
+// The options of each sub-command (defaults as shown in its --help).
+struct ExciteArgs {
+  std::string out;
+  sim::ExcitationOptions opt;
+};
+
+struct RunArgs {
+  std::string excitation, out, method = "complete", can;
+  sim::RunOptions opt;
+  bool quiet = false;
+};
+
+struct IdentifyArgs {
+  std::string data, out, excitation;
+  sim::ProcessOptions popt;
+  std::uint64_t truth_seed = 1;
+  bool has_truth_seed = false;
+  double payload_kg = 3.0;
+};
+
+struct ValidateArgs {
+  std::string params, out;
+  std::uint64_t seed = 1;
+  double payload_kg = 3.0;
+  sim::ProcessOptions popt;
+  bool no_tracking = false;
+  ValidateArgs() {
+    // The gate path's jerk phases last ~20 ms: its torque has content to ~25 Hz, so the
+    // held-out comparison filters at 20 Hz (the excitation, <= 1 Hz, is identified at 10 Hz).
+    popt.cutoff_Hz = 20.0;
   }
 };
 
-bool parse_args(int argc, char** argv, const std::vector<std::string>& with_value,
-                const std::vector<std::string>& flags, Args& out, std::string& err) {
-  for (int i = 2; i < argc; ++i) {
-    const std::string a = argv[i];
-    bool known = false;
-    for (const auto& w : with_value) {
-      if (a == w) {
-        if (i + 1 >= argc) {
-          err = a + " needs a value";
-          return false;
-        }
-        out.values[a] = argv[++i];
-        known = true;
-      }
-    }
-    for (const auto& f : flags) {
-      if (a == f) {
-        out.values[a] = "";
-        known = true;
-      }
-    }
-    if (!known) {
-      err = "unknown option '" + a + "' for '" + argv[1] + "'";
-      return false;
-    }
-  }
-  return true;
-}
+struct HeaderArgs {
+  std::string params, out;
+};
 
-bool num(const Args& a, const std::string& key, double lo, double hi, double& v, std::string& err) {
-  if (!a.has(key))
-    return true;
-  const std::string s = a.get(key);
-  char* end = nullptr;
-  errno = 0;
-  const double x = std::strtod(s.c_str(), &end);
-  if (s.empty() || *end != '\0' || errno != 0 || !std::isfinite(x) || x < lo || x > hi) {
-    char buf[160];
-    std::snprintf(buf, sizeof buf, "%s must be a number from %g to %g, not '%s'", key.c_str(), lo,
-                  hi, s.c_str());
-    err = buf;
-    return false;
-  }
-  v = x;
-  return true;
-}
-
-bool whole(const Args& a, const std::string& key, double lo, double hi, int& v, std::string& err) {
-  double x = v;
-  if (!num(a, key, lo, hi, x, err))
-    return false;
-  if (x != std::floor(x)) {
-    err = key + " must be a whole number";
-    return false;
-  }
-  v = static_cast<int>(x);
-  return true;
-}
+struct AllArgs {
+  std::string out;
+  std::uint64_t seed = 1;
+  int iterations = sim::ExcitationOptions{}.iterations;
+  bool quiet = false, no_tracking = false;
+};
 
 bool make_dir(const std::string& dir, std::string& err) {
   std::error_code ec;
@@ -158,19 +105,8 @@ robot::Description plant_truth(std::uint64_t seed, double payload_kg) {
 
 // --- excite -----------------------------------------------------------------------------------
 
-int cmd_excite(const Args& a, sim::Excitation* result = nullptr) {
-  sim::ExcitationOptions opt;
-  std::string err;
-  double seed = 1;
-  if (!whole(a, "--harmonics", 1, 20, opt.harmonics, err) ||
-      !num(a, "--base-hz", 0.02, 2.0, opt.base_frequency_Hz, err) ||
-      !whole(a, "--periods", 1, 20, opt.periods, err) ||
-      !whole(a, "--iterations", 0, 100000, opt.iterations, err) ||
-      !num(a, "--seed", 0, 1e15, seed, err))
-    return fail(err);
-  opt.seed = static_cast<std::uint64_t>(seed);
-  if (!a.has("--out"))
-    return fail("excite needs --out FILE");
+int cmd_excite(const ExciteArgs& a) {
+  const sim::ExcitationOptions& opt = a.opt;
   std::printf("ffdrive-ident excite: %d harmonics of %.3g Hz, %d periods, %d iterations\n",
               opt.harmonics, opt.base_frequency_Hz, opt.periods, opt.iterations);
   const sim::Excitation e = sim::optimise_excitation(robot::nominal(), base_params(), opt);
@@ -186,41 +122,27 @@ int cmd_excite(const Args& a, sim::Excitation* result = nullptr) {
         static_cast<long>(j + 1), p.q_min_rad(j) * kRadToDeg, p.q_max_rad(j) * kRadToDeg,
         p.qd_abs_max_rad_s(j), p.qdd_abs_max_rad_s2(j), p.tau_abs_max_Nm(j));
   }
-  if (!sim::write_excitation(a.get("--out"), e, &err))
+  std::string err;
+  if (!sim::write_excitation(a.out, e, &err))
     return fail(err);
-  std::printf("  wrote %s\n", a.get("--out").c_str());
-  if (result != nullptr)
-    *result = e;
+  std::printf("  wrote %s\n", a.out.c_str());
   return 0;
 }
 
 // --- run --------------------------------------------------------------------------------------
 
-int cmd_run(const Args& a) {
+int cmd_run(const RunArgs& a) {
   std::string err;
-  if (!a.has("--excitation") || !a.has("--out"))
-    return fail("run needs --excitation FILE and --out FILE");
   sim::Excitation e;
-  if (!sim::read_excitation(a.get("--excitation"), e, &err))
+  if (!sim::read_excitation(a.excitation, e, &err))
     return fail(err);
-  sim::RunOptions opt;
-  double seed = 1;
-  if (!num(a, "--seed", 0, 1e15, seed, err) ||
-      !num(a, "--payload-kg", 0, 10, opt.payload_kg, err) ||
-      !num(a, "--torque-noise", 0, 0.5, opt.torque_noise_fraction, err))
-    return fail(err);
-  opt.seed = static_cast<std::uint64_t>(seed);
-  const std::string m = a.get("--method", "complete");
-  if (m == "gravity")
-    opt.method = control::Method::kGravity;
-  else if (m == "complete")
-    opt.method = control::Method::kComplete;
-  else
-    return fail("--method must be gravity or complete, not '" + m + "'");
-  opt.progress = !a.has("--quiet");
+  sim::RunOptions opt = a.opt;
+  const std::string& m = a.method;
+  opt.method = m == "gravity" ? control::Method::kGravity : control::Method::kComplete;
+  opt.progress = !a.quiet;
   sim::IdentData d;
-  if (a.has("--can")) {
-    const std::string ifname = a.get("--can");
+  if (!a.can.empty()) {
+    const std::string& ifname = a.can;
     // The drive program owns the plant: its --seed sets the truth, ours only the noise here.
     std::printf(
         "ffdrive-ident run: %.1f s excitation over %s (lockstep, %s, nominal model; noise seed "
@@ -242,36 +164,28 @@ int cmd_run(const Args& a) {
     if (d.time_s.empty())
       return fail("data run failed: " + err);
   }
-  if (!sim::write_ident_data(a.get("--out"), d, &err))
+  if (!sim::write_ident_data(a.out, d, &err))
     return fail(err);
-  std::printf("  %zu samples at 1 kHz -> %s\n", d.time_s.size(), a.get("--out").c_str());
+  std::printf("  %zu samples at 1 kHz -> %s\n", d.time_s.size(), a.out.c_str());
   return 0;
 }
 
 // --- identify ---------------------------------------------------------------------------------
 
-int cmd_identify(const Args& a) {
+int cmd_identify(const IdentifyArgs& a) {
   std::string err;
-  if (!a.has("--data") || !a.has("--out"))
-    return fail("identify needs --data FILE and --out DIR");
-  sim::ProcessOptions popt;
-  double truth_seed = -1, payload = 3.0;
-  if (!num(a, "--cutoff-hz", 0.5, 200, popt.cutoff_Hz, err) ||
-      !whole(a, "--decimation", 1, 100, popt.decimation, err) ||
-      !num(a, "--truth-seed", 0, 1e15, truth_seed, err) ||
-      !num(a, "--payload-kg", 0, 10, payload, err))
-    return fail(err);
+  const sim::ProcessOptions& popt = a.popt;
   sim::IdentData d;
-  if (!sim::read_ident_data(a.get("--data"), d, &err))
+  if (!sim::read_ident_data(a.data, d, &err))
     return fail(err);
   double exc_cond = std::nan("");
-  if (a.has("--excitation")) {
+  if (!a.excitation.empty()) {
     sim::Excitation e;
-    if (!sim::read_excitation(a.get("--excitation"), e, &err))
+    if (!sim::read_excitation(a.excitation, e, &err))
       return fail(err);
     exc_cond = e.condition_number;
   }
-  const std::string dir = a.get("--out");
+  const std::string& dir = a.out;
   if (!make_dir(dir, err))
     return fail(err);
   const sim::BaseParams& bp = base_params();
@@ -285,9 +199,9 @@ int cmd_identify(const Args& a) {
       sim::consistent_completion(bp, id.beta, robot::standard_parameters(robot::nominal())), s,
       id.offset_Nm);
   Eigen::VectorXd beta_truth;
-  if (truth_seed >= 0) {
-    beta_truth = sim::to_base(bp, robot::standard_parameters(plant_truth(
-                                      static_cast<std::uint64_t>(truth_seed), payload)));
+  if (a.has_truth_seed) {
+    beta_truth =
+        sim::to_base(bp, robot::standard_parameters(plant_truth(a.truth_seed, a.payload_kg)));
   }
   const Eigen::VectorXd beta_nominal =
       sim::to_base(bp, robot::standard_parameters(robot::nominal()));
@@ -313,18 +227,18 @@ int cmd_identify(const Args& a) {
                 "- Physically consistent fit (pseudo-inertias L·Lᵀ, LM on (β − β̂)ᵀF(β − β̂)): "
                 "χ² increase %.1f over %d parameters, %d iterations\n"
                 "- Written to params.ffp: %s; %s\n\n",
-                std::filesystem::path(a.get("--data")).filename().c_str(), d.time_s.size(),
-                popt.cutoff_Hz, popt.decimation, id.rows, bp.num_base, exc_cond,
-                id.condition_number, id.residual_rms_Nm(0), id.residual_rms_Nm(1),
-                id.residual_rms_Nm(2), id.residual_rms_Nm(3), id.residual_rms_Nm(4),
-                id.residual_rms_Nm(5), 100 * fit.rel_rms_error(0), 100 * fit.rel_rms_error(1),
-                100 * fit.rel_rms_error(2), 100 * fit.rel_rms_error(3), 100 * fit.rel_rms_error(4),
-                100 * fit.rel_rms_error(5), id.offset_Nm(0), id.offset_Nm(1), id.offset_Nm(2),
-                id.offset_Nm(3), id.offset_Nm(4), id.offset_Nm(5), id.unconstrained.summary.c_str(),
-                100 * fit_free.rel_rms_error(0), 100 * fit_free.rel_rms_error(1),
-                100 * fit_free.rel_rms_error(2), 100 * fit_free.rel_rms_error(3),
-                100 * fit_free.rel_rms_error(4), 100 * fit_free.rel_rms_error(5),
-                id.consistent.chi2_increase, bp.num_base, id.consistent.iterations,
+                std::filesystem::path(a.data).filename().c_str(), d.time_s.size(), popt.cutoff_Hz,
+                popt.decimation, id.rows, bp.num_base, exc_cond, id.condition_number,
+                id.residual_rms_Nm(0), id.residual_rms_Nm(1), id.residual_rms_Nm(2),
+                id.residual_rms_Nm(3), id.residual_rms_Nm(4), id.residual_rms_Nm(5),
+                100 * fit.rel_rms_error(0), 100 * fit.rel_rms_error(1), 100 * fit.rel_rms_error(2),
+                100 * fit.rel_rms_error(3), 100 * fit.rel_rms_error(4), 100 * fit.rel_rms_error(5),
+                id.offset_Nm(0), id.offset_Nm(1), id.offset_Nm(2), id.offset_Nm(3), id.offset_Nm(4),
+                id.offset_Nm(5), id.unconstrained.summary.c_str(), 100 * fit_free.rel_rms_error(0),
+                100 * fit_free.rel_rms_error(1), 100 * fit_free.rel_rms_error(2),
+                100 * fit_free.rel_rms_error(3), 100 * fit_free.rel_rms_error(4),
+                100 * fit_free.rel_rms_error(5), id.consistent.chi2_increase, bp.num_base,
+                id.consistent.iterations,
                 id.consistent_used ? "the consistent fit" : "the unconstrained completion",
                 id.consistency.summary.c_str());
   md += buf;
@@ -376,28 +290,20 @@ bool gate_points(std::vector<JointVec<double>>& q, std::string& err) {
   return true;
 }
 
-int cmd_validate(const Args& a) {
+int cmd_validate(const ValidateArgs& a) {
   std::string err;
-  if (!a.has("--params") || !a.has("--out"))
-    return fail("validate needs --params FILE and --out DIR");
-  double seed = 1, payload = 3.0;
-  sim::ProcessOptions popt;
-  // The gate path's jerk phases last ~20 ms: its torque has content to ~25 Hz, so the held-out
-  // comparison filters at 20 Hz (the excitation, <= 1 Hz, is identified at 10 Hz).
-  popt.cutoff_Hz = 20.0;
-  if (!num(a, "--seed", 0, 1e15, seed, err) || !num(a, "--payload-kg", 0, 10, payload, err) ||
-      !num(a, "--cutoff-hz", 0.5, 200, popt.cutoff_Hz, err))
-    return fail(err);
+  const sim::ProcessOptions& popt = a.popt;
+  const double payload = a.payload_kg;
   params::ParamSet set;
-  if (!sim::load_param_file(a.get("--params"), params::identity_of(robot::nominal()), set, &err))
-    return fail(err);
-  const std::string dir = a.get("--out");
-  if (!make_dir(dir, err))
+  if (!sim::load_param_file(a.params, params::identity_of(robot::nominal()), set, &err))
     return fail(err);
   std::vector<JointVec<double>> q;
   if (!gate_points(q, err))
     return fail(err);
-  const auto useed = static_cast<std::uint64_t>(seed);
+  const std::string& dir = a.out;
+  if (!make_dir(dir, err))
+    return fail(err);
+  const std::uint64_t useed = a.seed;
   // Held-out data: the gate path (never used for the fit), tracked by complete with the nominal
   // model, measured like the excitation run, processed the same way.
   sim::RunOptions ropt;
@@ -437,7 +343,7 @@ int cmd_validate(const Args& a) {
       robot::nominal(), robot::standard_parameters(robot::nominal()), s, JointVec<double>::Zero());
 
   std::string tracking;
-  if (!a.has("--no-tracking")) {
+  if (!a.no_tracking) {
     // The tracking measure of docs/identification.md §7: complete with CAD, identified and true
     // parameters.
     sim::ExperimentConfig cfg;
@@ -500,113 +406,214 @@ int cmd_validate(const Args& a) {
 
 // --- header -----------------------------------------------------------------------------------
 
-int cmd_header(const Args& a) {
+int cmd_header(const HeaderArgs& a) {
   std::string err;
-  if (!a.has("--params") || !a.has("--out"))
-    return fail("header needs --params FILE and --out FILE.hpp");
   params::ParamSet set;
-  if (!sim::load_param_file(a.get("--params"), params::identity_of(robot::nominal()), set, &err))
+  if (!sim::load_param_file(a.params, params::identity_of(robot::nominal()), set, &err))
     return fail(err);
-  const std::string note =
-      "From " + std::filesystem::path(a.get("--params")).filename().string() + ".";
-  if (!sim::write_text(a.get("--out"), sim::compiled_params_header(set, note), &err))
+  const std::string note = "From " + std::filesystem::path(a.params).filename().string() + ".";
+  if (!sim::write_text(a.out, sim::compiled_params_header(set, note), &err))
     return fail(err);
-  std::printf("ffdrive-ident header: wrote %s\n", a.get("--out").c_str());
+  std::printf("ffdrive-ident header: wrote %s\n", a.out.c_str());
   return 0;
 }
 
 // --- all --------------------------------------------------------------------------------------
 
-int cmd_all(const Args& a) {
+int cmd_all(const AllArgs& a) {
   std::string err;
-  if (!a.has("--out"))
-    return fail("all needs --out DIR");
-  const std::string dir = a.get("--out");
+  const std::string& dir = a.out;
   if (!make_dir(dir, err))
     return fail(err);
-  const std::string seed = a.get("--seed", "1");
-  Args ex;
-  ex.values["--out"] = dir + "/excitation.csv";
-  if (a.has("--iterations"))
-    ex.values["--iterations"] = a.get("--iterations");
+  const auto phase = [&](int k, const char* what) {
+    if (!a.quiet)
+      std::fprintf(stderr, "ffdrive-ident all: [%d/4] %s\n", k, what);
+  };
+  ExciteArgs ex;
+  ex.out = dir + "/excitation.csv";
+  ex.opt.iterations = a.iterations;
+  phase(1, "excite");
   if (int rc = cmd_excite(ex); rc != 0)
     return rc;
-  Args run;
-  run.values = {{"--excitation", dir + "/excitation.csv"},
-                {"--out", dir + "/ident_data.csv"},
-                {"--seed", seed}};
-  if (a.has("--quiet"))
-    run.values["--quiet"] = "";
+  RunArgs run;
+  run.excitation = dir + "/excitation.csv";
+  run.out = dir + "/ident_data.csv";
+  run.opt.seed = a.seed;
+  run.quiet = a.quiet;
+  phase(2, "run");
   if (int rc = cmd_run(run); rc != 0)
     return rc;
-  Args id;
-  id.values = {{"--data", dir + "/ident_data.csv"},
-               {"--out", dir},
-               {"--truth-seed", seed},
-               {"--excitation", dir + "/excitation.csv"}};
+  IdentifyArgs id;
+  id.data = dir + "/ident_data.csv";
+  id.out = dir;
+  id.truth_seed = a.seed;
+  id.has_truth_seed = true;
+  id.excitation = dir + "/excitation.csv";
+  phase(3, "identify");
   if (int rc = cmd_identify(id); rc != 0)
     return rc;
-  Args va;
-  va.values = {{"--params", dir + "/params.ffp"}, {"--out", dir}, {"--seed", seed}};
-  if (a.has("--no-tracking"))
-    va.values["--no-tracking"] = "";
+  ValidateArgs va;
+  va.params = dir + "/params.ffp";
+  va.out = dir;
+  va.seed = a.seed;
+  va.no_tracking = a.no_tracking;
+  phase(4, "validate");
   return cmd_validate(va);
+}
+
+constexpr const char* kSeedHelp =
+    "the plant's seed: its perturbed 'true' parameters and its noise, as in ffdrive-sim";
+
+CLI::App* add_excite(CLI::App& app, ExciteArgs& a) {
+  CLI::App* c = app.add_subcommand(
+      "excite",
+      "Optimise a Fourier excitation (lowest condition number of the column-scaled base "
+      "regressor) and write its coefficients.");
+  c->add_option("--out", a.out, "the excitation CSV to write")->type_name("FILE")->required();
+  cli::add_whole(*c, "--harmonics", a.opt.harmonics, 1, 20, "harmonics per joint");
+  cli::add_real(*c, "--base-hz", a.opt.base_frequency_Hz, 0.02, 2.0,
+                "base frequency (the period holds every harmonic exactly), Hz", "HZ");
+  cli::add_whole(*c, "--periods", a.opt.periods, 1, 20, "periods the run repeats");
+  cli::add_whole(*c, "--iterations", a.opt.iterations, 0, 100000,
+                 "steps of the (1+1)-evolution strategy");
+  cli::add_whole(*c, "--seed", a.opt.seed, 0, 1'000'000'000'000'000ull,
+                 "the optimiser's random start");
+  return c;
+}
+
+CLI::App* add_run(CLI::App& app, RunArgs& a) {
+  CLI::App* c = app.add_subcommand(
+      "run",
+      "Run the excitation on the plant with the firmware's controller (nominal model) and log "
+      "encoders and torque at 1 kHz. With --can IF over SocketCAN (lockstep) against "
+      "`ffdrive-plant --can IF --torque-actual --excitation FILE [--seed N]`, the torque from "
+      "its TPDO2 0x281.");
+  c->add_option("--excitation", a.excitation, "the excitation CSV (ffdrive-ident excite)")
+      ->type_name("FILE")
+      ->required();
+  c->add_option("--out", a.out, "the data CSV to write")->type_name("FILE")->required();
+  cli::add_whole(*c, "--seed", a.opt.seed, 0, 1'000'000'000'000'000ull,
+                 std::string(kSeedHelp) + " (with --can: the noise only, the drive has the plant)");
+  cli::add_real(*c, "--payload-kg", a.opt.payload_kg, 0.0, 10.0, "true payload at the tool, kg",
+                "KG");
+  cli::add_choice(*c, "--method", a.method, {"gravity", "complete"},
+                  "the controller's feedforward during the run", "M");
+  cli::add_real(*c, "--torque-noise", a.opt.torque_noise_fraction, 0.0, 0.5,
+                "white noise on the measured torque, fraction of each motor's rated torque", "F");
+  c->add_option("--can", a.can, "run over this SocketCAN interface, ffdrive-plant as the drive")
+      ->type_name("IF")
+      ->default_str("in-process");
+  c->add_flag("--quiet", a.quiet, "no progress lines");
+  return c;
+}
+
+CLI::App* add_identify(CLI::App& app, IdentifyArgs& a) {
+  CLI::App* c = app.add_subcommand(
+      "identify",
+      "Weighted least squares of the base parameters, friction and offsets, then the "
+      "physically consistent fit; writes DIR/params.ffp, DIR/identification.json and "
+      "DIR/identification.md.");
+  c->add_option("--data", a.data, "the data CSV (ffdrive-ident run)")
+      ->type_name("FILE")
+      ->required();
+  c->add_option("--out", a.out, "output folder")->type_name("DIR")->required();
+  cli::add_real(*c, "--cutoff-hz", a.popt.cutoff_Hz, 0.5, 200.0,
+                "zero-phase low-pass of the data, Hz", "HZ");
+  cli::add_whole(*c, "--decimation", a.popt.decimation, 1, 100, "keep every N-th sample");
+  CLI::Option* truth =
+      cli::add_whole(*c, "--truth-seed", a.truth_seed, 0, 1'000'000'000'000'000ull,
+                     "simulation only: print the plant's true base parameters for this seed "
+                     "beside the identified ones");
+  truth->default_str("none");
+  truth->each([&a](const std::string&) { a.has_truth_seed = true; });
+  cli::add_real(*c, "--payload-kg", a.payload_kg, 0.0, 10.0,
+                "the payload of the truth (with --truth-seed), kg", "KG");
+  c->add_option("--excitation", a.excitation,
+                "the excitation CSV, for its condition number in the reports")
+      ->type_name("FILE")
+      ->default_str("none");
+  return c;
+}
+
+CLI::App* add_validate(CLI::App& app, ValidateArgs& a) {
+  CLI::App* c = app.add_subcommand(
+      "validate",
+      "On the held-out gate path: the torque prediction error per joint and (unless "
+      "--no-tracking) the tracking with the nominal, identified and true models; writes "
+      "DIR/validation.json, DIR/validation_torque.csv and DIR/tracking.md.");
+  c->add_option("--params", a.params, "the parameter file (ffdrive-ident identify)")
+      ->type_name("FILE")
+      ->required();
+  c->add_option("--out", a.out, "output folder")->type_name("DIR")->required();
+  cli::add_whole(*c, "--seed", a.seed, 0, 1'000'000'000'000'000ull, kSeedHelp);
+  cli::add_real(*c, "--payload-kg", a.payload_kg, 0.0, 10.0, "true payload at the tool, kg", "KG");
+  cli::add_real(*c, "--cutoff-hz", a.popt.cutoff_Hz, 0.5, 200.0,
+                "zero-phase low-pass of the held-out data, Hz", "HZ");
+  c->add_flag("--no-tracking", a.no_tracking, "skip the four tracking runs");
+  return c;
+}
+
+CLI::App* add_header(CLI::App& app, HeaderArgs& a) {
+  CLI::App* c = app.add_subcommand(
+      "header", "Write the generated header the target build compiles in (compiled_params.hpp).");
+  c->add_option("--params", a.params, "the parameter file")->type_name("FILE")->required();
+  c->add_option("--out", a.out, "the header to write")->type_name("FILE.hpp")->required();
+  return c;
+}
+
+CLI::App* add_all(CLI::App& app, AllArgs& a) {
+  CLI::App* c =
+      app.add_subcommand("all",
+                         "Excite, run, identify and validate into one folder (DIR/excitation.csv, "
+                         "ident_data.csv, params.ffp, identification.*, validation.*).");
+  c->add_option("--out", a.out, "output folder")->type_name("DIR")->required();
+  cli::add_whole(*c, "--seed", a.seed, 0, 1'000'000'000'000'000ull, kSeedHelp);
+  cli::add_whole(*c, "--iterations", a.iterations, 0, 100000,
+                 "steps of the excitation's optimiser");
+  c->add_flag("--quiet", a.quiet, "no progress lines");
+  c->add_flag("--no-tracking", a.no_tracking, "validate without the tracking runs");
+  return c;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 2) {
-    usage(stderr);
-    return 2;
+  CLI::App app{
+      "Dynamic parameter identification of the simulated arm, from the excitation to the "
+      "parameter file the firmware loads (docs/identification.md). Each command has its own "
+      "--help.",
+      kProgram};
+  const std::string codes =
+      "1 validate (and all): a joint's torque error on the gate path misses its limit";
+  cli::configure(app, codes);
+  app.require_subcommand(1);
+  ExciteArgs excite;
+  RunArgs run;
+  IdentifyArgs identify;
+  ValidateArgs validate;
+  HeaderArgs header;
+  AllArgs all;
+  for (CLI::App* c : {add_excite(app, excite), add_run(app, run), add_identify(app, identify),
+                      add_validate(app, validate), add_header(app, header), add_all(app, all)})
+    cli::configure(*c, codes);
+  // `ffdrive-ident help [COMMAND]` as before: the help of the program or of the command.
+  std::vector<char*> args(argv, argv + argc);
+  static char help_flag[] = "--help";
+  if (args.size() >= 2 && std::string(args[1]) == "help") {
+    args.erase(args.begin() + 1);
+    args.push_back(help_flag);
   }
-  const std::string cmd = argv[1];
-  if (cmd == "--help" || cmd == "-h" || cmd == "help") {
-    usage(stdout);
-    return 0;
-  }
-  Args a;
-  std::string err;
-  if (cmd == "excite") {
-    if (!parse_args(argc, argv,
-                    {"--out", "--harmonics", "--base-hz", "--periods", "--iterations", "--seed"},
-                    {}, a, err))
-      return fail(err);
-    return cmd_excite(a);
-  }
-  if (cmd == "run") {
-    if (!parse_args(argc, argv,
-                    {"--excitation", "--out", "--seed", "--payload-kg", "--method",
-                     "--torque-noise", "--can"},
-                    {"--quiet"}, a, err))
-      return fail(err);
-    return cmd_run(a);
-  }
-  if (cmd == "identify") {
-    if (!parse_args(argc, argv,
-                    {"--data", "--out", "--cutoff-hz", "--decimation", "--truth-seed",
-                     "--payload-kg", "--excitation"},
-                    {}, a, err))
-      return fail(err);
-    return cmd_identify(a);
-  }
-  if (cmd == "validate") {
-    if (!parse_args(argc, argv, {"--params", "--out", "--seed", "--payload-kg", "--cutoff-hz"},
-                    {"--no-tracking"}, a, err))
-      return fail(err);
-    return cmd_validate(a);
-  }
-  if (cmd == "header") {
-    if (!parse_args(argc, argv, {"--params", "--out"}, {}, a, err))
-      return fail(err);
-    return cmd_header(a);
-  }
-  if (cmd == "all") {
-    if (!parse_args(argc, argv, {"--out", "--seed", "--iterations"}, {"--quiet", "--no-tracking"},
-                    a, err))
-      return fail(err);
-    return cmd_all(a);
-  }
-  usage(stderr);
-  return fail("unknown command '" + cmd + "' (excite, run, identify, validate, header, all)");
+  if (const int rc = cli::parse(app, static_cast<int>(args.size()), args.data()); rc >= 0)
+    return rc;
+  if (app.got_subcommand("excite"))
+    return cmd_excite(excite);
+  if (app.got_subcommand("run"))
+    return cmd_run(run);
+  if (app.got_subcommand("identify"))
+    return cmd_identify(identify);
+  if (app.got_subcommand("validate"))
+    return cmd_validate(validate);
+  if (app.got_subcommand("header"))
+    return cmd_header(header);
+  return cmd_all(all);
 }
