@@ -3,7 +3,7 @@
 // docs/reliability.md). Frames from --a go to --b unchanged; frames from --b
 // (the plant's side) go to --a through the faults: random loss, loss bursts,
 // delay, duplicates, reordering (a frame swapped with the next one). It ends
-// 0.2 s after forwarding an NMT stop, or at --max-s.
+// 0.2 s after forwarding an NMT stop, or at --max-s (--help lists the options).
 //
 //   ffdrive-canfault --a vcan0 --b vcan1 [--loss P] [--burst-every N --burst-len L]
 //                    [--delay-ms D --delay-p P] [--dup P] [--reorder P] [--seed S]
@@ -23,12 +23,14 @@
 
 #include "ffdrive/can/protocol.hpp"
 #include "ffdrive/hal/socketcan.hpp"
+#include "ffdrive/sim/cli.hpp"
 
 namespace {
 
 using ffdrive::hal::CanFrame;
 using ffdrive::hal::CanStatus;
 using ffdrive::hal::SocketCanPort;
+namespace cli = ffdrive::sim::cli;
 
 volatile sig_atomic_t g_stop = 0;
 
@@ -45,78 +47,30 @@ struct Options {
   unsigned long seed = 1;
 };
 
-// A number in [lo, hi], the whole string; a whole number when `whole`.
-bool number(const char* s, double lo, double hi, bool whole, double& out) {
-  char* end = nullptr;
-  errno = 0;
-  const double x = std::strtod(s, &end);
-  if (end == s || *end != '\0' || errno != 0 || !std::isfinite(x) || x < lo || x > hi ||
-      (whole && x != std::floor(x)))
-    return false;
-  out = x;
-  return true;
-}
-
-// Every bad option is named (no silent atof zero).
-bool parse(int argc, char** argv, Options& o, std::string& err) {
-  for (int i = 1; i < argc; ++i) {
-    const std::string k = argv[i];
-    if (i + 1 >= argc) {
-      err = k + " needs a value";
-      return false;
-    }
-    const char* v = argv[++i];
-    double x = 0.0;
-    auto num = [&](double lo, double hi, bool whole) {
-      if (number(v, lo, hi, whole, x))
-        return true;
-      char buf[200];
-      std::snprintf(buf, sizeof buf, "%s must be a %snumber from %g to %g, not '%s'", k.c_str(),
-                    whole ? "whole " : "", lo, hi, v);
-      err = buf;
-      return false;
-    };
-    if (k == "--a") {
-      o.a = v;
-    } else if (k == "--b") {
-      o.b = v;
-    } else if (k == "--report") {
-      o.report = v;
-    } else if (k == "--loss" || k == "--delay-p" || k == "--dup" || k == "--reorder") {
-      if (!num(0.0, 1.0, false))
-        return false;
-      (k == "--loss"      ? o.loss
-       : k == "--delay-p" ? o.delay_p
-       : k == "--dup"     ? o.dup
-                          : o.reorder) = x;
-    } else if (k == "--max-s") {
-      if (!num(0.1, 3600.0, false))
-        return false;
-      o.max_s = x;
-    } else if (k == "--burst-every" || k == "--burst-len" || k == "--delay-ms") {
-      if (!num(0.0, 1e6, true))
-        return false;
-      (k == "--burst-every" ? o.burst_every
-       : k == "--burst-len" ? o.burst_len
-                            : o.delay_ms) = static_cast<long>(x);
-    } else if (k == "--seed") {
-      if (!num(0.0, 4e9, true))
-        return false;
-      o.seed = static_cast<unsigned long>(x);
-    } else {
-      err = "unknown option '" + k + "'";
-      return false;
-    }
-  }
-  if (o.a.empty() || o.b.empty()) {
-    err = "--a IF and --b IF are required";
-    return false;
-  }
-  if (o.burst_len > 0 && o.burst_every <= o.burst_len) {
-    err = "--burst-every must be larger than --burst-len";
-    return false;
-  }
-  return true;
+void add_options(CLI::App& app, Options& o) {
+  app.add_option("--a", o.a, "the firmware's interface: its frames go to --b unchanged")
+      ->type_name("IF")
+      ->required();
+  app.add_option("--b", o.b, "the plant's interface: its frames go to --a through the faults")
+      ->type_name("IF")
+      ->required();
+  cli::add_real(app, "--loss", o.loss, 0.0, 1.0, "probability that a frame is lost", "P");
+  cli::add_whole(app, "--burst-every", o.burst_every, 0, 1'000'000,
+                 "a loss burst at every N-th frame (0: none)");
+  cli::add_whole(app, "--burst-len", o.burst_len, 0, 1'000'000,
+                 "frames lost in a row per burst (less than --burst-every)", "L");
+  cli::add_whole(app, "--delay-ms", o.delay_ms, 0, 1'000'000, "delay of a delayed frame, ms", "D");
+  cli::add_real(app, "--delay-p", o.delay_p, 0.0, 1.0,
+                "probability that a frame is delayed (with --delay-ms)", "P");
+  cli::add_real(app, "--dup", o.dup, 0.0, 1.0, "probability that a frame is sent twice", "P");
+  cli::add_real(app, "--reorder", o.reorder, 0.0, 1.0,
+                "probability that a frame is swapped with the next one", "P");
+  cli::add_whole(app, "--seed", o.seed, 0, 4'000'000'000ull, "the faults' random sequence", "S");
+  cli::add_real(app, "--max-s", o.max_s, 0.1, 3600.0,
+                "end after T s (else 0.2 s after forwarding an NMT stop)", "T");
+  app.add_option("--report", o.report, "write the counters here (key=value lines) at the end")
+      ->type_name("FILE")
+      ->default_str("none");
 }
 
 struct Counts {
@@ -127,21 +81,23 @@ struct Counts {
 }  // namespace
 
 int main(int argc, char** argv) {
+  CLI::App app{
+      "A fault-injecting forwarder between two SocketCAN interfaces, for the hil fault tests "
+      "(docs/reliability.md): frames from --a go to --b unchanged, frames from --b go to --a "
+      "through the faults (loss, loss bursts, delay, duplicates, reordering). Ends 0.2 s after "
+      "forwarding an NMT stop, at --max-s, or on SIGTERM/SIGINT, and writes --report.",
+      "ffdrive-canfault"};
   Options o;
-  std::string err;
-  if (!parse(argc, argv, o, err)) {
-    std::fprintf(stderr,
-                 "ffdrive-canfault: %s\n"
-                 "usage: ffdrive-canfault --a IF --b IF [--loss P] [--burst-every N "
-                 "--burst-len L] [--delay-ms D --delay-p P] [--dup P] [--reorder P] [--seed S] "
-                 "[--max-s T] [--report FILE]\n",
-                 err.c_str());
-    return 2;
-  }
+  add_options(app, o);
+  cli::configure(app, "1 an interface cannot be opened");
+  if (const int rc = cli::parse(app, argc, argv); rc >= 0)
+    return rc;
+  if (o.burst_len > 0 && o.burst_every <= o.burst_len)
+    return cli::usage_error(app, "--burst-every must be larger than --burst-len");
   SocketCanPort a(o.a.c_str()), b(o.b.c_str());
   if (!a.open() || !b.open()) {
-    std::fprintf(stderr, "ffdrive-canfault: cannot open %s or %s\n", o.a.c_str(), o.b.c_str());
-    return 1;
+    cli::fail("ffdrive-canfault", "cannot open " + o.a + " or " + o.b);
+    return cli::kExitGoalMissed;
   }
   std::mt19937_64 rng(o.seed);
   std::uniform_real_distribution<double> u(0.0, 1.0);

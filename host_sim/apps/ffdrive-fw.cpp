@@ -27,48 +27,19 @@
 #include "ffdrive/sim/can_lockstep.hpp"
 #include "ffdrive/sim/can_session.hpp"
 #include "ffdrive/sim/can_setup.hpp"
+#include "ffdrive/sim/cli.hpp"
 #include "ffdrive/sim/metrics.hpp"
+#include "ffdrive/sim/progress.hpp"
 
 using namespace ffdrive;
+namespace cli = ffdrive::sim::cli;
 
 namespace {
 
-void usage(std::FILE* f) {
-  std::fprintf(
-      f,
-      "usage: ffdrive-fw --can IF [options]        run against ffdrive-plant over SocketCAN\n"
-      "       ffdrive-fw --inproc [options]        the same run in one process (in-memory bus)\n"
-      "       ffdrive-fw --merge DIR               join DIR/fw_rows.txt + DIR/plant_rows.txt\n"
-      "       ffdrive-fw --decode FILE             print a candump -l log by frame and field\n"
-      "       ffdrive-fw --bus-load                the protocol's bus-load table (markdown)\n"
-      "options:\n"
-      "  --mode M            lockstep | realtime (default lockstep)\n"
-      "  --method M          pd | gravity | complete (default complete)\n"
-      "  --points FILE       teach points CSV (default: the paper's Table 2)\n"
-      "  --path LIST         comma-separated point names (default p3,p7,p8,p5)\n"
-      "  --scalar S          float | double (default float, the M4F variant)\n"
-      "  --commands          no script: commands from the bus (0x610) move the state\n"
-      "                      machine (enabled once at boot: the simulated arm has no\n"
-      "                      brake); needs --duration-s; an NMT stop ends the run\n"
-      "  --no-auto-enable    with --commands: stay disabled until an enable command\n"
-      "  --duration-s T      stop after T seconds of ticks\n"
-      "  --settle-s T        script: hold before the start (default 0.3)\n"
-      "  --after-stop-s T    script: hold after the end (default 2.5)\n"
-      "  --feedback-timeout N  ticks without fresh feedback before the watchdog latches\n"
-      "                      (default: the controller's, 20)\n"
-      "  --deadline-us U     realtime: wait for the feedback at most U us after SYNC\n"
-      "                      (default 800)\n"
-      "  --seed N            --inproc: plant seed (default 1)\n"
-      "  --out DIR           results (default .): fw_rows.txt, fw_report.txt, fw_log.txt\n"
-      "                      (one line per fault, torque off, quick stop, bus state); --inproc "
-      "also\n"
-      "                      plant_rows.txt, log.csv, metrics.json\n"
-      "  --quiet             no progress output\n");
-}
+const char* const kProgram = "ffdrive-fw";
 
 int fail(const std::string& msg) {
-  std::fprintf(stderr, "ffdrive-fw: %s\n", msg.c_str());
-  return 2;
+  return cli::fail(kProgram, msg);
 }
 
 // Stage timers in real time: nanoseconds (the budget is 500 µs), without a system call
@@ -82,6 +53,7 @@ struct Options {
   bool inproc = false, realtime = false, commands = false, quiet = false, auto_enable = true;
   std::string merge_dir, decode_file;
   bool bus_load = false;
+  std::string mode = "lockstep", method_name = "complete", scalar = "float";
   control::Method method = control::Method::kComplete;
   std::string points_file, path_list;
   bool use_float = true;
@@ -90,99 +62,88 @@ struct Options {
   std::string out = ".";
 };
 
-int parse(int argc, char** argv, Options& o) {
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&](const char* name) -> const char* {
-      if (i + 1 >= argc) {
-        std::fprintf(stderr, "ffdrive-fw: %s needs a value\n", name);
-        std::exit(2);
-      }
-      return argv[++i];
-    };
-    auto number = [&](const char* name, double lo, double hi) {
-      double v = 0.0;
-      const char* s = value(name);
-      if (!sim::parse_number(s, v) || v < lo || v > hi) {
-        std::fprintf(stderr, "ffdrive-fw: %s must be a number from %g to %g, got '%s'\n", name, lo,
-                     hi, s);
-        std::exit(2);
-      }
-      return v;
-    };
-    if (a == "--can") {
-      o.can_if = value("--can");
-    } else if (a == "--inproc") {
-      o.inproc = true;
-    } else if (a == "--merge") {
-      o.merge_dir = value("--merge");
-    } else if (a == "--decode") {
-      o.decode_file = value("--decode");
-    } else if (a == "--bus-load") {
-      o.bus_load = true;
-    } else if (a == "--mode") {
-      const std::string m = value("--mode");
-      if (m == "lockstep")
-        o.realtime = false;
-      else if (m == "realtime")
-        o.realtime = true;
-      else
-        return fail("--mode must be lockstep or realtime, got '" + m + "'");
-    } else if (a == "--method") {
-      const std::string m = value("--method");
-      if (!sim::parse_method(m, o.method))
-        return fail("--method must be pd, gravity or complete, got '" + m + "'");
-    } else if (a == "--points") {
-      o.points_file = value("--points");
-    } else if (a == "--path") {
-      o.path_list = value("--path");
-    } else if (a == "--scalar") {
-      const std::string s = value("--scalar");
-      if (s != "float" && s != "double")
-        return fail("--scalar must be float or double, got '" + s + "'");
-      o.use_float = s == "float";
-    } else if (a == "--commands") {
-      o.commands = true;
-    } else if (a == "--no-auto-enable") {
-      o.auto_enable = false;
-    } else if (a == "--duration-s") {
-      o.duration_s = number("--duration-s", 0.001, 3600.0);
-    } else if (a == "--settle-s") {
-      o.settle_s = number("--settle-s", 0.0, 60.0);
-    } else if (a == "--after-stop-s") {
-      o.after_stop_s = number("--after-stop-s", 0.0, 60.0);
-    } else if (a == "--feedback-timeout") {
-      o.feedback_timeout = static_cast<std::uint64_t>(number("--feedback-timeout", 1, 1000));
-    } else if (a == "--deadline-us") {
-      o.deadline_us = static_cast<std::uint64_t>(number("--deadline-us", 10, 990));
-    } else if (a == "--seed") {
-      o.seed = static_cast<std::uint64_t>(number("--seed", 0, 4e9));
-    } else if (a == "--out") {
-      o.out = value("--out");
-    } else if (a == "--quiet") {
-      o.quiet = true;
-    } else if (a == "-h" || a == "--help") {
-      usage(stdout);
-      std::exit(0);
-    } else {
-      usage(stderr);
-      return fail("unknown option '" + a + "'");
-    }
-  }
+void add_options(CLI::App& app, Options& o) {
+  // The five ways to run, one at a time (check_options).
+  const std::string modes = "Modes (one of)";
+  app.add_option("--can", o.can_if, "run against ffdrive-plant over this SocketCAN interface")
+      ->type_name("IF")
+      ->group(modes);
+  app.add_flag("--inproc", o.inproc,
+               "the same run in one process, over the in-memory bus (lockstep)")
+      ->group(modes);
+  app.add_option("--merge", o.merge_dir,
+                 "join DIR/fw_rows.txt and DIR/plant_rows.txt into DIR/log.csv and "
+                 "DIR/metrics.json")
+      ->type_name("DIR")
+      ->group(modes);
+  app.add_option("--decode", o.decode_file, "print a candump -l log by frame and field")
+      ->type_name("FILE")
+      ->group(modes);
+  app.add_flag("--bus-load", o.bus_load, "print the protocol's bus-load table (markdown)")
+      ->group(modes);
+  cli::add_choice(app, "--mode", o.mode, {"lockstep", "realtime"},
+                  "lockstep: a tick when the drive has answered; realtime: a 1 ms timerfd, "
+                  "SCHED_FIFO where allowed, deadline misses counted",
+                  "M");
+  cli::add_choice(app, "--method", o.method_name, {"pd", "gravity", "complete"},
+                  "the controller's feedforward", "M");
+  app.add_option("--points", o.points_file, "teach points CSV")
+      ->type_name("FILE")
+      ->default_str("the paper's Table 2");
+  app.add_option("--path", o.path_list, "comma-separated point names")
+      ->type_name("LIST")
+      ->default_str("p3,p7,p8,p5");
+  cli::add_choice(app, "--scalar", o.scalar, {"float", "double"},
+                  "the controller's scalar (float: the M4F variant)", "S");
+  app.add_flag("--commands", o.commands,
+               "no script: commands from the bus (0x610) move the state machine (enabled once "
+               "at boot: the simulated arm has no brake); needs --duration-s; an NMT stop ends "
+               "the run");
+  app.add_flag_function(
+      "--no-auto-enable", [&o](std::int64_t) { o.auto_enable = false; },
+      "with --commands: stay disabled until an enable command");
+  cli::add_real(app, "--duration-s", o.duration_s, 0.001, 3600.0, "stop after T seconds of ticks",
+                "T")
+      ->default_str("the script's end");
+  cli::add_real(app, "--settle-s", o.settle_s, 0.0, 60.0, "script: hold before the start, s", "T");
+  cli::add_real(app, "--after-stop-s", o.after_stop_s, 0.0, 60.0, "script: hold after the end, s",
+                "T");
+  cli::add_whole(app, "--feedback-timeout", o.feedback_timeout, 1, 1000,
+                 "ticks without fresh feedback before the watchdog latches")
+      ->default_str("the controller's, 20");
+  cli::add_whole(app, "--deadline-us", o.deadline_us, 10, 990,
+                 "realtime: wait for the feedback at most U us after SYNC", "U");
+  cli::add_whole(app, "--seed", o.seed, 0, 4'000'000'000ull, "--inproc: the plant's seed");
+  app.add_option("--out", o.out,
+                 "results: fw_rows.txt, fw_ticks.txt, fw_report.txt, fw_log.txt (one line per "
+                 "fault, torque off, quick stop, bus state); --inproc also plant_rows.txt, "
+                 "log.csv, metrics.json")
+      ->type_name("DIR")
+      ->default_str(o.out);
+  app.add_flag("--quiet", o.quiet, "no progress lines");
+}
+
+// What the parser cannot check: one mode, and the options each mode needs. -1: go on.
+int check_options(const CLI::App& app, Options& o) {
   const int modes = (o.can_if.empty() ? 0 : 1) + (o.inproc ? 1 : 0) +
                     (o.merge_dir.empty() ? 0 : 1) + (o.decode_file.empty() ? 0 : 1) +
                     (o.bus_load ? 1 : 0);
-  if (modes == 0) {
-    usage(stderr);
-    return fail("give one of --can IF, --inproc, --merge DIR, --decode FILE, --bus-load");
-  }
+  if (modes == 0)
+    return cli::usage_error(app,
+                            "give one of --can IF, --inproc, --merge DIR, --decode FILE, "
+                            "--bus-load");
   if (modes > 1)
-    return fail("--can, --inproc, --merge, --decode and --bus-load exclude each other");
+    return cli::usage_error(app,
+                            "--can, --inproc, --merge, --decode and --bus-load exclude each "
+                            "other");
   if (o.commands && o.duration_s <= 0.0)
-    return fail("--commands needs --duration-s (the run has no script to end it)");
+    return cli::usage_error(app, "--commands needs --duration-s (the run has no script to end it)");
+  o.realtime = o.mode == "realtime";
   if (o.inproc && o.realtime)
-    return fail("--inproc runs in lockstep only");
-  return 0;
+    return cli::usage_error(app, "--inproc runs in lockstep only");
+  o.use_float = o.scalar == "float";
+  sim::parse_method(o.method_name, o.method);
+  return -1;
 }
 
 int print_bus_load() {
@@ -251,6 +212,7 @@ struct Run {
   const Options& o;
   std::vector<JointVec<double>> q_points;
   sim::SessionConfig sc;
+  sim::Progress* progress_ = nullptr;  // while over_socketcan runs
 
   int over_socketcan() {
     hal::SocketCanPort port(o.can_if.c_str());
@@ -262,6 +224,14 @@ struct Run {
     if (!event_log.ok())
       return fail("cannot write " + o.out + "/fw_log.txt");
     session.set_log(&event_log);
+    // The ticks of the run: its --duration-s, or the script (rest, points, hold).
+    const std::size_t expected =
+        sc.max_ticks != 0u
+            ? sc.max_ticks
+            : static_cast<std::size_t>(static_cast<double>(q_points.size()) +
+                                       (sc.settle_s + sc.after_stop_s) / kTick_s + 0.5);
+    sim::Progress bar("run over " + o.can_if, expected, !o.quiet);
+    progress_ = &bar;
     // Wait for the drive (its heartbeat) so that no SYNC goes out before it listens.
     if (!sim::wait_for_drive(port, session, 60'000'000'000ull))
       return fail("no heartbeat from the drive (node 1) within 60 s: is ffdrive-plant running?");
@@ -331,8 +301,8 @@ struct Run {
       rtt_n = ls.ticks;
     }
     const bool stop_sent = sim::stop_until_sent(port, session, 2'000'000'000ull);
-    if (!o.quiet)
-      std::fprintf(stderr, "\n");
+    bar.finish(session.tick(), control::to_string(session.controller().state()));
+    progress_ = nullptr;
     std::string err;
     if (!sim::write_rows_exact(o.out + "/fw_rows.txt", session.rows(), sim::RowHalf::kController))
       return fail("cannot write " + o.out + "/fw_rows.txt");
@@ -405,9 +375,8 @@ struct Run {
   }
 
   void progress(const sim::FirmwareSession<S>& s) {
-    if (!o.quiet && s.tick() % 500u == 0u)
-      std::fprintf(stderr, "\r  tick %6u  %-9s", s.tick(),
-                   control::to_string(s.controller().state()));
+    if (progress_ != nullptr)
+      progress_->update(s.tick(), control::to_string(s.controller().state()));
   }
 
   int inproc() {
@@ -436,7 +405,7 @@ struct Run {
 
 template <typename S>
 int run_main(const Options& o, std::vector<JointVec<double>> q_points) {
-  Run<S> run{o, std::move(q_points), {}};
+  Run<S> run{o, std::move(q_points), {}, nullptr};
   run.sc.method = o.method;
   run.sc.scripted = !o.commands;
   run.sc.auto_enable = o.auto_enable;
@@ -451,9 +420,21 @@ int run_main(const Options& o, std::vector<JointVec<double>> q_points) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  CLI::App app{
+      "The firmware core on the host with the SocketCAN HAL (docs/hil.md): plans the gate path "
+      "(or --path) and runs it against the six-axis drive (ffdrive-plant) over CAN, in "
+      "lockstep or in real time; or the same run in one process, the merge of the two "
+      "programs' row files, a candump log decoder, the bus-load table.",
+      kProgram};
   Options o;
-  if (const int r = parse(argc, argv, o); r != 0)
-    return r;
+  add_options(app, o);
+  cli::configure(app,
+                 "1 the run failed (a fault latched, the script did not complete; --inproc: "
+                 "the run over the memory bus did not end as it should)");
+  if (const int rc = cli::parse(app, argc, argv); rc >= 0)
+    return rc;
+  if (const int rc = check_options(app, o); rc >= 0)
+    return rc;
   if (o.bus_load)
     return print_bus_load();
   if (!o.decode_file.empty()) {
@@ -465,14 +446,15 @@ int main(int argc, char** argv) {
   if (!o.merge_dir.empty())
     return merge(o.merge_dir, o.quiet);
 
-  std::error_code ec;
-  std::filesystem::create_directories(o.out, ec);
-  if (ec)
-    return fail("cannot create --out '" + o.out + "': " + ec.message());
   std::vector<JointVec<double>> q_points;
   std::string err;
   if (!sim::plan_for_run(o.points_file, o.path_list, q_points, err))
     return fail(err);
+  // The plan is made: now the output folder.
+  std::error_code ec;
+  std::filesystem::create_directories(o.out, ec);
+  if (ec)
+    return fail("cannot create --out '" + o.out + "': " + ec.message());
   if (!o.quiet)
     std::fprintf(stderr, "ffdrive-fw: %zu points planned (%.3f s)\n", q_points.size(),
                  static_cast<double>(q_points.size()) * kTick_s);

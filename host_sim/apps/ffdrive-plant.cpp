@@ -18,40 +18,21 @@
 #include "ffdrive/sim/can_lockstep.hpp"
 #include "ffdrive/sim/can_nodes.hpp"
 #include "ffdrive/sim/can_setup.hpp"
+#include "ffdrive/sim/cli.hpp"
 #include "ffdrive/sim/fault_bus.hpp"
 #include "ffdrive/sim/ident_io.hpp"
 #include "ffdrive/sim/plant.hpp"
 #include "ffdrive/sim/rigid_plant.hpp"
 
 using namespace ffdrive;
+namespace cli = ffdrive::sim::cli;
 
 namespace {
 
-void usage(std::FILE* f) {
-  std::fprintf(f,
-               "usage: ffdrive-plant --can IF [options]\n"
-               "  --points FILE          teach points CSV (default: the paper's Table 2)\n"
-               "  --path LIST            the firmware's path: the arm starts at its first point\n"
-               "                         (default p3,p7,p8,p5)\n"
-               "  --seed N               parameter perturbation and sensor noise (default 1)\n"
-               "  --payload-kg KG        true payload (default 3)\n"
-               "  --rigid                the rigid forward-dynamics plant instead of Simbody\n"
-               "  --excitation FILE      an identification run (ffdrive-ident excite): the arm\n"
-               "                         starts at the excitation's first point, not the path's\n"
-               "  --torque-actual        map TPDO2 0x281: the measured motor torques after each\n"
-               "                         feedback (what ffdrive-ident run --can logs)\n"
-               "  --stuck-encoder J@MS   fault injection: joint J's (1-6) motor encoder repeats\n"
-               "                         its value from the plant's millisecond MS on\n"
-               "  --block-joint J        fault injection: link J (1-6) is blocked at its start\n"
-               "                         angle (Simbody plant only)\n"
-               "  --command-timeout N    SYNCs without a command before torque off (default 10)\n"
-               "  --idle-timeout-s T     give up after T s without a frame (default 60)\n"
-               "  --out DIR              plant_rows.txt, plant_report.txt (default .)\n");
-}
+const char* const kProgram = "ffdrive-plant";
 
 int fail(const std::string& msg) {
-  std::fprintf(stderr, "ffdrive-plant: %s\n", msg.c_str());
-  return 2;
+  return cli::fail(kProgram, msg);
 }
 
 // Without a system call per loop (46 us each inside UML): sim::fast_ns.
@@ -59,97 +40,108 @@ double now_s() {
   return 1e-9 * static_cast<double>(sim::fast_ns());
 }
 
+struct Options {
+  std::string can_if, points_file, path_list, excitation_file, out = ".", stuck_encoder;
+  std::uint64_t seed = 1;
+  double payload_kg = 3.0, idle_timeout_s = 60.0;
+  std::uint32_t command_timeout = 10;
+  bool rigid = false, torque_actual = false;
+  std::size_t stuck_joint = 0, blocked_joint = 0;  // 0: none (joints count from 1)
+  std::uint64_t stuck_ms = 0;
+};
+
+void add_options(CLI::App& app, Options& o) {
+  app.add_option("--can", o.can_if, "the CAN interface (e.g. vcan0)")->type_name("IF")->required();
+  app.add_option("--points", o.points_file, "teach points CSV")
+      ->type_name("FILE")
+      ->default_str("the paper's Table 2");
+  app.add_option("--path", o.path_list,
+                 "the firmware's path (comma-separated point names): the arm starts at its first "
+                 "point")
+      ->type_name("LIST")
+      ->default_str("p3,p7,p8,p5");
+  cli::add_whole(app, "--seed", o.seed, 0, 4'000'000'000ull,
+                 "parameter perturbation and sensor noise");
+  cli::add_real(app, "--payload-kg", o.payload_kg, 0.0, 10.0, "true payload at the tool, kg", "KG");
+  app.add_flag("--rigid", o.rigid, "the rigid forward-dynamics plant instead of Simbody");
+  CLI::Option* exc =
+      app.add_option("--excitation", o.excitation_file,
+                     "an identification run (ffdrive-ident excite): the arm starts at the "
+                     "excitation's first point, not the path's")
+          ->type_name("FILE")
+          ->default_str("none");
+  app.add_flag("--torque-actual", o.torque_actual,
+               "map TPDO2 0x281: the measured motor torques after each feedback (what "
+               "ffdrive-ident run --can logs)");
+  app.add_option("--stuck-encoder", o.stuck_encoder,
+                 "fault injection: joint J's (1-6) motor encoder repeats its value from the "
+                 "plant's millisecond MS on")
+      ->type_name("J@MS")
+      ->default_str("none")
+      ->check(CLI::Validator(
+          [&o](std::string& v) -> std::string {
+            const auto at = v.find('@');
+            std::uint64_t j = 0, ms = 0;
+            if (at == std::string::npos || !cli::parse_whole(v.substr(0, at), j) ||
+                !cli::parse_whole(v.substr(at + 1), ms) || j < 1 || j > 6 || ms > 1'000'000'000)
+              return "must be J@MS (joint 1-6, a whole millisecond up to 1e9), not '" + v + "'";
+            o.stuck_joint = j;
+            o.stuck_ms = ms;
+            return {};
+          },
+          ""));
+  CLI::Option* block = cli::add_whole(app, "--block-joint", o.blocked_joint, 1, 6,
+                                      "fault injection: link J is blocked at its start angle "
+                                      "(Simbody plant only)",
+                                      "J");
+  block->default_str("none");
+  block->excludes("--rigid");
+  cli::add_whole(app, "--command-timeout", o.command_timeout, 1, 1000,
+                 "SYNCs without a command before torque off");
+  cli::add_real(app, "--idle-timeout-s", o.idle_timeout_s, 0.1, 3600.0,
+                "give up after T s without a frame (exit status 1)", "T");
+  app.add_option("--out", o.out, "folder of plant_rows.txt and plant_report.txt")
+      ->type_name("DIR")
+      ->default_str(o.out);
+  // The arm starts at the excitation's first point: a path would be ignored.
+  exc->excludes("--points");
+  exc->excludes("--path");
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string can_if, points_file, path_list, excitation_file, out = ".";
-  double seed = 1.0, payload_kg = 3.0, command_timeout = 10.0, idle_timeout_s = 60.0;
-  bool rigid = false, torque_actual = false;
-  double stuck_joint = 0, stuck_ms = 0, blocked_joint = 0;  // 0: none (joints count from 1)
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&](const char* name) -> const char* {
-      if (i + 1 >= argc) {
-        std::fprintf(stderr, "ffdrive-plant: %s needs a value\n", name);
-        std::exit(2);
-      }
-      return argv[++i];
-    };
-    auto number = [&](const char* name, double lo, double hi, double& v) {
-      const char* s = value(name);
-      if (!sim::parse_number(s, v) || v < lo || v > hi) {
-        std::fprintf(stderr, "ffdrive-plant: %s must be a number from %g to %g, got '%s'\n", name,
-                     lo, hi, s);
-        std::exit(2);
-      }
-    };
-    if (a == "--can")
-      can_if = value("--can");
-    else if (a == "--points")
-      points_file = value("--points");
-    else if (a == "--path")
-      path_list = value("--path");
-    else if (a == "--seed")
-      number("--seed", 0, 4e9, seed);
-    else if (a == "--payload-kg")
-      number("--payload-kg", 0, 10, payload_kg);
-    else if (a == "--rigid")
-      rigid = true;
-    else if (a == "--excitation")
-      excitation_file = value("--excitation");
-    else if (a == "--torque-actual")
-      torque_actual = true;
-    else if (a == "--stuck-encoder") {
-      const std::string v = value("--stuck-encoder");
-      const auto at = v.find('@');
-      if (at == std::string::npos || !sim::parse_number(v.substr(0, at).c_str(), stuck_joint) ||
-          !sim::parse_number(v.substr(at + 1).c_str(), stuck_ms) || stuck_joint < 1 ||
-          stuck_joint > 6 || stuck_joint != static_cast<int>(stuck_joint) || stuck_ms < 0 ||
-          stuck_ms > 1e9 || stuck_ms != static_cast<long>(stuck_ms))
-        return fail("--stuck-encoder must be J@MS (joint 1-6, a whole millisecond), got '" + v +
-                    "'");
-    } else if (a == "--block-joint") {
-      number("--block-joint", 1, 6, blocked_joint);
-      if (blocked_joint != static_cast<int>(blocked_joint))
-        return fail("--block-joint must be a joint number 1-6");
-    } else if (a == "--command-timeout")
-      number("--command-timeout", 1, 1000, command_timeout);
-    else if (a == "--idle-timeout-s")
-      number("--idle-timeout-s", 0.1, 3600, idle_timeout_s);
-    else if (a == "--out")
-      out = value("--out");
-    else if (a == "-h" || a == "--help") {
-      usage(stdout);
-      return 0;
-    } else {
-      usage(stderr);
-      return fail("unknown option '" + a + "'");
-    }
-  }
-  if (can_if.empty()) {
-    usage(stderr);
-    return fail("--can IF is required (e.g. --can vcan0)");
-  }
-  std::error_code ec;
-  std::filesystem::create_directories(out, ec);
-  if (ec)
-    return fail("cannot create --out '" + out + "': " + ec.message());
-
-  if (blocked_joint != 0 && rigid)
-    return fail("--block-joint needs the Simbody plant (not --rigid)");
+  CLI::App app{
+      "The Simbody arm as the six-axis CiA 402 drive (node 1) on a CAN interface "
+      "(docs/hil.md): answers each SYNC with the encoder feedback, applies each command's "
+      "torque, ends on NMT stop and writes its half of the per-tick rows.",
+      kProgram};
+  Options o;
+  add_options(app, o);
+  cli::configure(app,
+                 "1 no frame for --idle-timeout-s seconds (is ffdrive-fw running?), its "
+                 "files are written all the same");
+  if (const int rc = cli::parse(app, argc, argv); rc >= 0)
+    return rc;
 
   std::vector<JointVec<double>> q_points;
   std::string err;
-  if (!excitation_file.empty()) {
-    if (!points_file.empty() || !path_list.empty())
-      return fail("--excitation excludes --points and --path (the arm starts at its first point)");
+  if (!o.excitation_file.empty()) {
     sim::Excitation e;
-    if (!sim::read_excitation(excitation_file, e, &err))
+    if (!sim::read_excitation(o.excitation_file, e, &err))
       return fail(err);
     q_points = e.joint_points();
-  } else if (!sim::plan_for_run(points_file, path_list, q_points, err)) {
+  } else if (!sim::plan_for_run(o.points_file, o.path_list, q_points, err)) {
     return fail(err);
   }
+  // Inputs are read: now the output folder.
+  std::error_code ec;
+  std::filesystem::create_directories(o.out, ec);
+  if (ec)
+    return fail("cannot create --out '" + o.out + "': " + ec.message());
+  const std::string& can_if = o.can_if;
+  const std::string& out = o.out;
+  const bool rigid = o.rigid;
 
   hal::SocketCanPort port(can_if.c_str());
   if (!port.open()) {
@@ -158,10 +150,10 @@ int main(int argc, char** argv) {
 
   const robot::Description& desc = robot::nominal();
   sim::PlantConfig pc;
-  pc.seed = static_cast<std::uint64_t>(seed);
-  pc.payload_kg = payload_kg;
-  if (blocked_joint != 0)
-    pc.lock_link[static_cast<std::size_t>(blocked_joint) - 1] = true;
+  pc.seed = o.seed;
+  pc.payload_kg = o.payload_kg;
+  if (o.blocked_joint != 0)
+    pc.lock_link[o.blocked_joint - 1] = true;
   std::unique_ptr<sim::Plant> simbody;
   std::unique_ptr<sim::RigidPlant> rigid_plant;
   std::unique_ptr<sim::DrivePlant> plant;
@@ -175,16 +167,15 @@ int main(int argc, char** argv) {
     plant = std::make_unique<sim::SimbodyDrivePlant>(*simbody);
   }
   sim::DriveNodeConfig dc;
-  dc.command_timeout_syncs = static_cast<std::uint32_t>(command_timeout);
-  dc.send_torque_actual = torque_actual;
+  dc.command_timeout_syncs = o.command_timeout;
+  dc.send_torque_actual = o.torque_actual;
   // Commissioned as the firmware places its gains: at the first point of the run.
   dc.tuning = sim::commission_drive(desc, q_points.front());
   // Fault injection between the arm and its drive (sim/fault_bus.hpp): a stuck encoder. The
   // wrapper's catch-up is not used (the drive sees every SYNC here), so it only passes through.
   sim::FaultyDrivePlant faulty(*plant, dc.command_timeout_syncs);
-  if (stuck_joint != 0)
-    faulty.stick_encoder(static_cast<std::size_t>(stuck_joint) - 1,
-                         static_cast<std::uint64_t>(stuck_ms));
+  if (o.stuck_joint != 0)
+    faulty.stick_encoder(o.stuck_joint - 1, o.stuck_ms);
   sim::DriveNode drive(port, faulty, dc);  // sends the boot-up heartbeat
   // The rows of a 30 s run before the first SYNC: the drive's loop never copies its log while
   // the firmware waits for it (longer runs still work, with one reallocation per doubling).
@@ -210,7 +201,7 @@ int main(int argc, char** argv) {
         port.send(sim::to_hal(f));
       last_hb_s = t;
     }
-    if (t - last_frame_s > idle_timeout_s) {
+    if (t - last_frame_s > o.idle_timeout_s) {
       timed_out = true;
       break;
     }
@@ -253,7 +244,9 @@ int main(int argc, char** argv) {
   std::fputs(report.c_str(), stdout);
   if (!sim::write_text(out + "/plant_report.txt", report))
     return fail("cannot write " + out + "/plant_report.txt");
-  if (timed_out)
-    return fail("no frame for " + std::to_string(idle_timeout_s) + " s: is ffdrive-fw running?");
-  return 0;
+  if (timed_out) {
+    fail("no frame for " + cli::format_real(o.idle_timeout_s) + " s: is ffdrive-fw running?");
+    return cli::kExitGoalMissed;
+  }
+  return cli::kExitOk;
 }

@@ -50,16 +50,6 @@ bool plan_for_run(const std::string& points_file, const std::string& path_list,
   return true;
 }
 
-bool parse_number(const char* s, double& out) {
-  char* end = nullptr;
-  errno = 0;
-  const double v = std::strtod(s, &end);
-  if (end == s || *end != '\0' || errno != 0 || !std::isfinite(v))
-    return false;
-  out = v;
-  return true;
-}
-
 bool parse_method(const std::string& s, control::Method& out) {
   if (s == "pd")
     out = control::Method::kPd;

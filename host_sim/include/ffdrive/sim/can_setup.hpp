@@ -1,5 +1,5 @@
 #pragma once
-// Shared plumbing of the two CAN programs (host only): the plan both start from, option parsing,
+// Shared plumbing of the two CAN programs (host only): the plan both start from, the method name,
 // results and the end-of-run report (key=value lines, read by the hil tests).
 
 #include <cstdio>
@@ -17,8 +17,6 @@ namespace ffdrive::sim {
 // programs call it: the plant is placed at the first point, the firmware runs the points.
 bool plan_for_run(const std::string& points_file, const std::string& path_list,
                   std::vector<JointVec<double>>& q_points, std::string& error);
-
-bool parse_number(const char* s, double& out);  // finite, whole string
 
 // The firmware node's event log as a text file, one line per event, flushed at once (a crash
 // keeps what was logged). A file that cannot be opened makes ok() false and writes nothing.
