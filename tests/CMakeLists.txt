@@ -57,6 +57,9 @@ if(NOT FFDRIVE_SANITIZE)
                                                       SKIP_RETURN_CODE 77)
 endif()
 
+# The host programs' command lines, as a user and the scripts call them (labels unit and sim).
+add_subdirectory(cli)
+
 # Tiers with their own build rules (programs over vcan, fuzzers, benchmarks, QEMU replays) keep
 # them in their folder's CMakeLists.txt.
 foreach(tier hil fuzz bench target)
