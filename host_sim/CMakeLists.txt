@@ -20,10 +20,11 @@ set(_commit_cmd ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUT=${FFDR
 execute_process(COMMAND ${_commit_cmd})
 add_custom_target(ffdrive_commit_stamp COMMAND ${_commit_cmd} BYPRODUCTS ${FFDRIVE_COMMIT_CPP}
                   VERBATIM)
-add_library(ffdrive_build_commit STATIC ${FFDRIVE_COMMIT_CPP})
-add_dependencies(ffdrive_build_commit ffdrive_commit_stamp)
 
 file(GLOB FFDRIVE_SIM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+# The command-line layer goes into a library of its own with the commit: a new commit (or the
+# first edit after one, "-dirty") relinks the programs and their test, not every test.
+list(FILTER FFDRIVE_SIM_SOURCES EXCLUDE REGEX "/src/cli\\.cpp$")
 ffdrive_simbody_sources_cxx17(${FFDRIVE_SIM_SOURCES})
 if(FFDRIVE_SIM_SOURCES)
   add_library(ffdrive_sim_lib STATIC ${FFDRIVE_SIM_SOURCES})
@@ -40,9 +41,13 @@ else()
   ffdrive_strict_warnings(ffdrive_sim_lib)
 endif()
 target_include_directories(ffdrive_sim_lib ${_scope} ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(ffdrive_sim_lib ${_scope} ffdrive_core ffdrive_hal_host ${Simbody_LIBRARIES}
-                      ffdrive_build_commit)
-target_include_directories(ffdrive_sim_lib SYSTEM ${_scope} ${FFDRIVE_CLI11_DIR})
+target_link_libraries(ffdrive_sim_lib ${_scope} ffdrive_core ffdrive_hal_host ${Simbody_LIBRARIES})
+
+add_library(ffdrive_cli STATIC ${CMAKE_CURRENT_SOURCE_DIR}/src/cli.cpp ${FFDRIVE_COMMIT_CPP})
+add_dependencies(ffdrive_cli ffdrive_commit_stamp)
+target_link_libraries(ffdrive_cli PUBLIC ffdrive_sim_lib)
+target_include_directories(ffdrive_cli SYSTEM PUBLIC ${FFDRIVE_CLI11_DIR})
+ffdrive_strict_warnings(ffdrive_cli)
 target_include_directories(ffdrive_sim_lib SYSTEM ${_scope} ${Simbody_INCLUDE_DIR})
 
 file(GLOB FFDRIVE_APPS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/apps/*.cpp)
@@ -50,7 +55,7 @@ foreach(app ${FFDRIVE_APPS})
   get_filename_component(name ${app} NAME_WE)
   ffdrive_simbody_sources_cxx17(${app})
   add_executable(${name} ${app})
-  target_link_libraries(${name} PRIVATE ffdrive_sim_lib)
+  target_link_libraries(${name} PRIVATE ffdrive_cli)
   target_compile_options(${name} PRIVATE -UNDEBUG)
   ffdrive_strict_warnings(${name})
 endforeach()

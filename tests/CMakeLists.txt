@@ -24,6 +24,9 @@ foreach(t ${UNIT_TESTS})
   ffdrive_add_gtest(${t} unit ffdrive_core ffdrive_hal_host ffdrive_sim_lib)
 endforeach()
 
+# The command-line layer (host_sim/, with the build's commit) only where it is tested.
+target_link_libraries(cli_test PRIVATE ffdrive_cli)
+
 file(GLOB SIM_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sim/*_test.cpp)
 foreach(t ${SIM_TESTS})
   ffdrive_add_gtest(${t} sim ffdrive_core ffdrive_hal_host ffdrive_sim_lib)
