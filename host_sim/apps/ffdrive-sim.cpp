@@ -31,12 +31,12 @@ namespace {
 const char* const kProgram = "ffdrive-sim";
 
 // The run-length bound: --speed-scale K stretches the motion by 1/K, and every run keeps each
-// tick's row in memory and writes it to its CSV (about 1.2 kB a row). At K = 0.05 the gate path
+// tick's row in memory and writes it to its CSV (about 1 kB a row). At K = 0.05 the gate path
 // moves for 15.9 s; with --params its five runs are 94 s of plant time, about 80 s of wall time
 // and 100 MB of CSV on the 2-core reference machine (docs/programs.md).
 constexpr double kMinSpeedScale = 0.05;
 // Any path (--points, --path): one run's motion may last this long at most (five runs: about
-// 165 s of plant time, 190 MB).
+// 165 s of plant time, 200 MB).
 constexpr double kMaxMotionS = 30.0;
 
 struct Options {
