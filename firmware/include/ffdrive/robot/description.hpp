@@ -20,8 +20,9 @@
 // wrist centre (row 6's d_m).
 //
 // Payload: kept separate (payload_kg, payload_com_m, payload_inertia_com_kgm2, all in the
-// link-6 frame) so it can be changed; link6_with_payload() lumps it into link 6, and that is
-// what the RNEA model and the plant use.
+// link-6 frame, whose origin is the flange) so it can be changed; link6_with_payload() lumps it
+// into link 6 (the plant, standard_parameters()). The controller takes it as load data
+// (robot/payload.hpp): arm parameters + payload parameters on link 6.
 //
 // Joint zero: q = 0 has the upper arm vertical (q2 = 0), the elbow hyper-extended by 90 deg
 // (q3 = 90 deg is the straight arm, q3 - 90 deg is the forward elbow bend) and a straight wrist.
@@ -154,7 +155,9 @@ inline Description make_nominal() {
   d.tool_m = 0.035;            // short gripper: 100 mm wrist centre -> TCP with d6
   d.shoulder_height_m = 0.20;  // frame 0 (shoulder) above the mounting flange
   d.payload_kg = 3.0;          // paper section 4.2
-  d.payload_com_m = Vec3<double>(0.0, 0.0, 0.065 + 0.02);  // 20 mm past the flange
+  // 85 mm along z6 from frame 6's origin, the flange (docs/robot-model.md, "Payload as load
+  // data": once meant as 20 mm past the flange; the number is kept).
+  d.payload_com_m = Vec3<double>(0.0, 0.0, 0.065 + 0.02);
   d.payload_inertia_com_kgm2 = inertia(0.0032, 0.0032, 0.0032, 0.0, 0.0, 0.0);  // 80 mm cube
   return d;
 }

@@ -6,7 +6,16 @@
 //
 // API
 //   using StdParams = Eigen::Matrix<double, kNumStdParams, 1>;   standard parameters, see below
-//   StdParams standard_parameters(const Description&)            the description's pi
+//   StdParams standard_parameters(const Description&)            the description's pi, its
+//                                                                payload lumped into link 6
+//   StdParams arm_parameters(const Description&)                 the arm alone (no payload)
+//   StdParams with_payload(arm, payload), without_payload(model, payload)
+//       add / remove a payload's 10 inertial parameters on link 6 (linear: exact)
+//   struct ModelParams { arm, payload }                          the model as load data
+//   InertialParams link_parameters(pi, link)                     one link's 10 of pi
+//   void set_link_parameters(RneaModel<S>&, link, InertialParams) rebuild one link's constants
+//       in place (the controller's run-time payload change, no allocation); link_constants<S>()
+//       and set_link() are the same in two steps (convert now, copy at the tick boundary)
 //   RneaModel<S> make_rnea_model<S>(const Description&)          nominal model (payload in link 6)
 //   RneaModel<S> make_rnea_model<S>(const Description&, const StdParams& pi)
 //       same kinematics and friction shape velocities, dynamic parameters from pi (any pi, also
@@ -51,6 +60,7 @@
 #include "ffdrive/math.hpp"
 #include "ffdrive/robot/description.hpp"
 #include "ffdrive/robot/kinematics.hpp"
+#include "ffdrive/robot/payload.hpp"
 #include "ffdrive/types.hpp"
 
 namespace ffdrive::robot {
@@ -150,6 +160,91 @@ inline StdParams standard_parameters(const Description& d) {
   return pi;
 }
 
+// The arm alone: every link's own parameters, link 6 WITHOUT the payload, and the drives.
+inline StdParams arm_parameters(const Description& d) {
+  StdParams pi = StdParams::Zero();
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    const LinkInertial& l = d.links[j];
+    const InertialParams p = inertial_parameters(l.mass_kg, l.com_m, l.inertia_com_kgm2);
+    const Eigen::Index b = static_cast<Eigen::Index>(j) * kParamsPerJoint;
+    for (int k = 0; k < kNumInertialParams; ++k)
+      pi(b + k) = p[static_cast<std::size_t>(k)];
+    const Drive& dr = d.drives[j];
+    pi(b + kIA) = dr.armature_kgm2();
+    pi(b + kFC) = dr.coulomb_Nm;
+    pi(b + kFV) = dr.viscous_Nms_per_rad;
+    pi(b + kFS) = dr.stribeck_Nm;
+  }
+  return pi;
+}
+
+inline InertialParams link_parameters(const StdParams& pi, std::size_t link) {
+  InertialParams p{};
+  const Eigen::Index b = static_cast<Eigen::Index>(link) * kParamsPerJoint;
+  for (int k = 0; k < kNumInertialParams; ++k)
+    p[static_cast<std::size_t>(k)] = pi(b + k);
+  return p;
+}
+
+// Link 6 of `pi` plus sign × the payload's parameters (the RNEA is linear in them).
+inline StdParams add_payload(const StdParams& pi, const Payload& payload, double sign) {
+  StdParams out = pi;
+  const InertialParams p = inertial_parameters(payload);
+  const Eigen::Index b = static_cast<Eigen::Index>(kNumJoints - 1) * kParamsPerJoint;
+  for (int k = 0; k < kNumInertialParams; ++k)
+    out(b + k) += sign * p[static_cast<std::size_t>(k)];
+  return out;
+}
+inline StdParams with_payload(const StdParams& arm, const Payload& payload) {
+  return add_payload(arm, payload, 1.0);
+}
+inline StdParams without_payload(const StdParams& model, const Payload& payload) {
+  return add_payload(model, payload, -1.0);
+}
+
+// The controller's dynamics as load data: the arm's parameters and the payload it is told.
+// payload_lumped: the arm vector already contains an unknown payload (a format-1 parameter
+// file, an identification without a known payload); there is then no load data to change.
+struct ModelParams {
+  StdParams arm = StdParams::Zero();
+  Payload payload;
+  bool payload_lumped = false;
+  StdParams model() const { return with_payload(arm, payload); }
+};
+
+inline ModelParams nominal_model_params(const Description& d) {
+  return ModelParams{arm_parameters(d), payload_of(d), false};
+}
+
+// One link's inertial constants in the scalar S (double -> S once, as make_rnea_model does).
+template <typename S>
+struct LinkConstants {
+  S mass_kg;
+  Vec3<S> first_moment_kgm;     // m c
+  Mat3<S> inertia_origin_kgm2;  // about the link origin
+};
+
+template <typename S>
+LinkConstants<S> link_constants(const InertialParams& p) {
+  Mat3<double> io;
+  io << p[kXX], p[kXY], p[kXZ], p[kXY], p[kYY], p[kYZ], p[kXZ], p[kYZ], p[kZZ];
+  return LinkConstants<S>{static_cast<S>(p[kM]), Vec3<double>(p[kMX], p[kMY], p[kMZ]).cast<S>(),
+                          io.cast<S>()};
+}
+
+// Rebuilds one link's constants of a model in place, e.g. link 6 = arm + a new payload.
+template <typename S>
+void set_link(RneaModel<S>& m, std::size_t link, const LinkConstants<S>& c) {
+  m.mass_kg[link] = c.mass_kg;
+  m.first_moment_kgm[link] = c.first_moment_kgm;
+  m.inertia_origin_kgm2[link] = c.inertia_origin_kgm2;
+}
+
+template <typename S>
+void set_link_parameters(RneaModel<S>& m, std::size_t link, const InertialParams& p) {
+  set_link(m, link, link_constants<S>(p));
+}
+
 template <typename S>
 RneaModel<S> make_rnea_model(const Description& d, const StdParams& pi) {
   RneaModel<S> m{};
@@ -157,12 +252,7 @@ RneaModel<S> make_rnea_model(const Description& d, const StdParams& pi) {
   for (std::size_t j = 0; j < kNumJoints; ++j) {
     const Eigen::Index b = static_cast<Eigen::Index>(j) * kParamsPerJoint;
     const Eigen::Index e = static_cast<Eigen::Index>(j);
-    Mat3<double> io;
-    io << pi(b + kXX), pi(b + kXY), pi(b + kXZ), pi(b + kXY), pi(b + kYY), pi(b + kYZ), pi(b + kXZ),
-        pi(b + kYZ), pi(b + kZZ);
-    m.inertia_origin_kgm2[j] = io.cast<S>();
-    m.first_moment_kgm[j] = Vec3<double>(pi(b + kMX), pi(b + kMY), pi(b + kMZ)).cast<S>();
-    m.mass_kg[j] = static_cast<S>(pi(b + kM));
+    set_link_parameters(m, j, link_parameters(pi, j));
     m.armature_kgm2(e) = static_cast<S>(pi(b + kIA));
     m.coulomb_Nm(e) = static_cast<S>(pi(b + kFC));
     m.viscous_Nms_per_rad(e) = static_cast<S>(pi(b + kFV));
