@@ -119,7 +119,7 @@ class LapFeeder {
   bool active_ = false;
 };
 
-// The controller with its model (the controller keeps a reference to the model).
+// The controller with its model (the scenario's constants; the controller runs on its own copy).
 template <typename S>
 struct Rig {
   robot::RneaModel<S> model;

@@ -431,7 +431,7 @@ class TickRig {
     return best;
   }
 
-  robot::RneaModel<S> model_;  // before ctrl_: the feedforward keeps a reference to it
+  robot::RneaModel<S> model_;  // before ctrl_: the constants it copies at construction
   control::Controller<S> ctrl_;
   const std::vector<traj::QueuedPoint>& points_;
   std::vector<std::array<std::uint32_t, kNumJoints>> encoder_;

@@ -10,9 +10,9 @@ namespace {
 constexpr State kAllStates[] = {State::kBoot,     State::kDisabled, State::kHolding,
                                 State::kTracking, State::kStopping, State::kFault};
 constexpr Event kAllEvents[] = {
-    Event::kCmdEnable,      Event::kCmdDisable,  Event::kCmdStart,      Event::kCmdStop,
-    Event::kCmdSetMethod,   Event::kCmdSetGains, Event::kCmdClearFault, Event::kEncodersValid,
-    Event::kTrajectoryDone, Event::kStopDone,    Event::kFaultDetected};
+    Event::kCmdEnable,     Event::kCmdDisable,     Event::kCmdStart,      Event::kCmdStop,
+    Event::kCmdSetMethod,  Event::kCmdSetGains,    Event::kCmdClearFault, Event::kCmdSetPayload,
+    Event::kEncodersValid, Event::kTrajectoryDone, Event::kStopDone,      Event::kFaultDetected};
 static_assert(sizeof(kAllStates) / sizeof(kAllStates[0]) == kNumStates);
 static_assert(sizeof(kAllEvents) / sizeof(kAllEvents[0]) == kNumEvents);
 
@@ -36,6 +36,11 @@ constexpr Row kAccepted[] = {
     {State::kDisabled, Event::kCmdSetGains, State::kDisabled},
     {State::kHolding, Event::kCmdSetGains, State::kHolding},
     {State::kFault, Event::kCmdClearFault, State::kDisabled},
+    // New load data everywhere but on a path (tracking, stopping).
+    {State::kBoot, Event::kCmdSetPayload, State::kBoot},
+    {State::kDisabled, Event::kCmdSetPayload, State::kDisabled},
+    {State::kHolding, Event::kCmdSetPayload, State::kHolding},
+    {State::kFault, Event::kCmdSetPayload, State::kFault},
     {State::kBoot, Event::kEncodersValid, State::kDisabled},
     {State::kTracking, Event::kTrajectoryDone, State::kHolding},
     {State::kStopping, Event::kStopDone, State::kHolding},
@@ -90,7 +95,7 @@ TEST(StateMachine, CommandsAndInternalEventsAreTold) {
   int commands = 0;
   for (Event e : kAllEvents)
     commands += is_command(e) ? 1 : 0;
-  EXPECT_EQ(commands, 7);
+  EXPECT_EQ(commands, 8);
   EXPECT_FALSE(is_command(Event::kFaultDetected));
   EXPECT_TRUE(is_command(Event::kCmdClearFault));
 }

@@ -149,6 +149,7 @@ struct ControllerStatus {
   std::uint32_t rate_limited_ticks = 0;  // ticks in which a torque command was slewed
   std::uint32_t fault_hold_left = 0;     // ticks of the category-1 hold still to run
   bool fault_torque_off = false;         // the fault reaction has removed the torque
+  std::uint32_t payload_changes = 0;     // payload changes applied (Controller::set_payload)
   StageTimers timers;
 };
 

@@ -10,7 +10,12 @@
 // on the M3). It owns no hardware: `tick` takes the encoder counts and a cycle counter and
 // returns the motor torques; the caller (ISR on target, lockstep loop on host) moves them.
 // No heap, no exceptions, bounded time: every branch of the tick does the same work or less.
+//
+// Load data: built with the arm's own link 6 (no payload), the controller owns its payload
+// (robot/payload.hpp): set_payload() validates a new one and, outside tracking and stopping,
+// rebuilds link 6 of the feedforward's model = arm + payload at the next tick boundary.
 
+#include <atomic>
 #include <cstdint>
 #include <cstdlib>
 
@@ -20,6 +25,7 @@
 #include "ffdrive/control/reference.hpp"
 #include "ffdrive/control/state_machine.hpp"
 #include "ffdrive/math.hpp"
+#include "ffdrive/robot/payload.hpp"
 #include "ffdrive/traj/angle_q28.hpp"
 
 namespace ffdrive::control {
@@ -42,10 +48,34 @@ struct TickOutput {
   bool power_stage_on = false;
 };
 
+// The refusal a payload's first broken rule maps to (the reply result on the bus).
+constexpr Refusal refusal_of(robot::PayloadError e) {
+  switch (e) {
+    case robot::PayloadError::kOk:
+      return Refusal::kNone;
+    case robot::PayloadError::kNonFinite:
+      return Refusal::kBadArgument;
+    case robot::PayloadError::kMassOutOfRange:
+      return Refusal::kPayloadMass;
+    case robot::PayloadError::kComTooFar:
+      return Refusal::kPayloadCom;
+    case robot::PayloadError::kInertiaNotSymmetric:
+    case robot::PayloadError::kInertiaOutOfRange:
+    case robot::PayloadError::kInertiaNotPositive:
+      return Refusal::kPayloadInertia;
+    case robot::PayloadError::kTriangleInequality:
+      return Refusal::kPayloadTriangle;
+    case robot::PayloadError::kInertiaWithoutMass:
+      return Refusal::kPayloadInertiaWithoutMass;
+  }
+  return Refusal::kBadArgument;
+}
+
 template <typename S>
 class Controller {
  public:
   using Queue = typename ReferenceStage<S>::Queue;
+  static constexpr std::size_t kPayloadLink = kNumJoints - 1;  // link 6 carries the payload
 
   Controller(const ControllerConfig<S>& config, const typename Feedforward<S>::Model& model)
       : config_(config), feedforward_(model) {
@@ -56,6 +86,17 @@ class Controller {
     reference_.set_limits(config.reference_limits);
     status_.method = config.method;
     method_from_ = config.method;
+  }
+
+  // With load data: `model` is taken for everything but link 6, which is rebuilt from
+  // arm_link6 — the arm's own link 6 WITHOUT any payload (robot::link_parameters(arm, 5)) —
+  // plus the payload, none to begin with; set_payload() tells the controller its payload.
+  Controller(const ControllerConfig<S>& config, const typename Feedforward<S>::Model& model,
+             const robot::InertialParams& arm_link6)
+      : Controller(config, model) {
+    has_load_data_ = true;
+    arm_link6_ = arm_link6;
+    feedforward_.set_link(kPayloadLink, robot::link_constants<S>(arm_link6));
   }
 
   // ---- Commands (outside the tick, same thread or between ticks) ----
@@ -125,6 +166,42 @@ class Controller {
     return r;
   }
 
+  // New load data. Checked in this order: load data at all (kNoLoadData), the payload's rules
+  // (robot::validate_payload, one refusal per rule), the state (kWrongState while tracking or
+  // stopping: the model of a motion stays one model), a change still waiting (kPayloadPending).
+  // Accepted, link 6 = arm + payload is converted here and copied into the model at the start
+  // of the next tick, so every tick runs on one whole model (no allocation).
+  Refusal set_payload(const robot::Payload& p) {
+    if (!has_load_data_)
+      return refuse(Refusal::kNoLoadData);
+    const robot::PayloadError e = robot::validate_payload(p);
+    if (e != robot::PayloadError::kOk)
+      return refuse(refusal_of(e));
+    if (transition(status_.state, Event::kCmdSetPayload).refusal != Refusal::kNone)
+      return refuse(Refusal::kWrongState);
+    // The tick clears the flag once it has copied the constants (acquire / release: the
+    // constants are complete before the tick can see the flag, even from an interrupt).
+    if (payload_pending_.load(std::memory_order_acquire))
+      return refuse(Refusal::kPayloadPending);
+    const Refusal r = offer(Event::kCmdSetPayload);
+    if (r != Refusal::kNone)
+      return r;
+    robot::InertialParams link6 = arm_link6_;
+    const robot::InertialParams add = robot::inertial_parameters(p);
+    for (std::size_t k = 0; k < link6.size(); ++k)
+      link6[k] += add[k];  // linear in the parameters: arm + payload (parallel-axis theorem)
+    pending_link6_ = robot::link_constants<S>(link6);
+    pending_payload_ = p;
+    payload_pending_.store(true, std::memory_order_release);
+    return r;
+  }
+
+  // The payload the model carries now (a pending change counts once its tick has run).
+  const robot::Payload& payload() const { return payload_; }
+  bool has_load_data() const { return has_load_data_; }
+  bool payload_pending() const { return payload_pending_.load(std::memory_order_acquire); }
+  const typename Feedforward<S>::Model& model() const { return feedforward_.model(); }
+
   Refusal clear_fault() {
     if (status_.state == State::kFault && active_causes() != 0u) {
       return refuse(Refusal::kCauseActive);
@@ -168,6 +245,7 @@ class Controller {
     };
 
     status_.tick = in.tick;
+    apply_pending_payload();  // the tick boundary: a payload change takes effect here or not at all
     read_encoders(in);
     lap(Stage::kEncoders);
 
@@ -200,6 +278,15 @@ class Controller {
 
  private:
   static constexpr Eigen::Index kN = static_cast<Eigen::Index>(kNumJoints);
+
+  void apply_pending_payload() {
+    if (!payload_pending_.load(std::memory_order_acquire))
+      return;
+    feedforward_.set_link(kPayloadLink, pending_link6_);
+    payload_ = pending_payload_;
+    ++status_.payload_changes;
+    payload_pending_.store(false, std::memory_order_release);
+  }
 
   Refusal refuse(Refusal r) {
     status_.last_refusal = r;
@@ -670,6 +757,13 @@ class Controller {
   bool first_read_done_ = false;
   Method method_from_ = Method::kGravity;
   std::uint32_t blend_left_ = 0;
+  // Load data (payload on link 6).
+  bool has_load_data_ = false;
+  robot::InertialParams arm_link6_{};
+  robot::Payload payload_;
+  robot::LinkConstants<S> pending_link6_{};
+  robot::Payload pending_payload_;
+  std::atomic<bool> payload_pending_{false};
   ControllerStatus<S> status_;
   TickOutput<S> output_;
 };

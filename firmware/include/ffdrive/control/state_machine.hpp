@@ -27,13 +27,14 @@ enum class Event : std::uint8_t {
   kCmdSetMethod,  // pd / gravity / complete
   kCmdSetGains,
   kCmdClearFault,
+  kCmdSetPayload,  // load data: the controller's payload
   // Internal events raised by the tick.
   kEncodersValid,   // first plausible encoder reading
   kTrajectoryDone,  // the last queued point has been reached
   kStopDone,        // the stop ramp has reached zero speed
   kFaultDetected,   // any latched fault condition
 };
-inline constexpr int kNumEvents = 11;
+inline constexpr int kNumEvents = 12;
 
 // Why a command was refused; kNone means accepted.
 enum class Refusal : std::uint8_t {
@@ -44,7 +45,16 @@ enum class Refusal : std::uint8_t {
   kCauseActive,   // clear-fault while the fault's cause is still present
   kBadArgument,   // out-of-range or non-finite argument
   kNotInternal,   // an internal event offered as a command
+  // Payload changes (Controller::set_payload): the load data a controller refuses.
+  kNoLoadData,                 // the model was given without load data (payload lumped in)
+  kPayloadPending,             // the last payload change has not reached its tick yet
+  kPayloadMass,                // mass outside 0..10 kg
+  kPayloadCom,                 // centre of mass more than 0.3 m from the flange
+  kPayloadInertia,             // inertia not symmetric, out of range or not semi-definite
+  kPayloadTriangle,            // principal moments break the triangle inequality
+  kPayloadInertiaWithoutMass,  // zero mass with a non-zero inertia
 };
+inline constexpr Refusal kLastRefusal = Refusal::kPayloadInertiaWithoutMass;
 
 struct Transition {
   State next;
@@ -86,6 +96,20 @@ constexpr Transition transition(State s, Event e) {
       return (s == State::kDisabled || s == State::kHolding) ? accept(s) : refuse(s);
     case Event::kCmdClearFault:
       return s == State::kFault ? accept(State::kDisabled) : refuse(s);
+    case Event::kCmdSetPayload:
+      // Never while moving along a path or stopping on it (the model of a motion stays one
+      // model); in boot, disabled, holding and fault the change lands at the next tick.
+      switch (s) {
+        case State::kBoot:
+        case State::kDisabled:
+        case State::kHolding:
+        case State::kFault:
+          return accept(s);
+        case State::kTracking:
+        case State::kStopping:
+          return refuse(s);
+      }
+      break;
     case Event::kEncodersValid:
       return s == State::kBoot ? accept(State::kDisabled) : refuse(s);
     case Event::kTrajectoryDone:
@@ -107,6 +131,7 @@ constexpr bool is_command(Event e) {
     case Event::kCmdSetMethod:
     case Event::kCmdSetGains:
     case Event::kCmdClearFault:
+    case Event::kCmdSetPayload:
       return true;
     case Event::kEncodersValid:
     case Event::kTrajectoryDone:
@@ -166,6 +191,20 @@ constexpr const char* to_string(Refusal r) {
       return "bad argument";
     case Refusal::kNotInternal:
       return "internal event offered as a command";
+    case Refusal::kNoLoadData:
+      return "controller has no load data (payload lumped into its model)";
+    case Refusal::kPayloadPending:
+      return "previous payload change not yet applied";
+    case Refusal::kPayloadMass:
+      return "payload mass outside 0..10 kg";
+    case Refusal::kPayloadCom:
+      return "payload centre of mass more than 0.3 m from the flange";
+    case Refusal::kPayloadInertia:
+      return "payload inertia not symmetric positive semi-definite (or above 1 kg m^2)";
+    case Refusal::kPayloadTriangle:
+      return "payload principal moments break the triangle inequality";
+    case Refusal::kPayloadInertiaWithoutMass:
+      return "payload inertia without mass";
   }
   return "?";
 }
