@@ -180,7 +180,7 @@ std::vector<std::uint8_t> file_with(const params::ParamSet& base, std::size_t fi
 }  // namespace
 
 // The parameter file's 84 values: 2·10⁵ generated cases spread over the fields (≈ 2400 per
-// field, the special values among them; a parse checks a 720-byte CRC, so 10⁶ per field would
+// field, the special values among them; a parse checks an 800-byte CRC, so 10⁶ per field would
 // take minutes under the sanitizers).
 // NaN/±Inf -> kNonFinite, huge or negative mass/armature -> kOutOfRange, the parameters in
 // force kept.

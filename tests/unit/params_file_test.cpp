@@ -1,7 +1,9 @@
 // The versioned parameter file (firmware/include/ffdrive/params/param_file.hpp): a valid file
-// round-trips bit-exactly; truncated, over-long, bit-flipped, wrong-version, wrong-robot and
-// non-finite files are refused with their own code and message, and the parameters in force
-// stay as they were. Also the host reader (sim/ident_io.hpp) and the generated header.
+// (format 2: the arm's parameters and the payload as load data) round-trips bit-exactly;
+// truncated, over-long, bit-flipped, wrong-version, wrong-robot, non-finite and bad-payload files
+// are refused with their own code and message, and the parameters in force stay as they were;
+// format-1 files (payload lumped in) are still read. Also the host reader (sim/ident_io.hpp)
+// and the generated header.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -24,9 +26,21 @@ using params::ParamError;
 namespace {
 
 params::ParamSet sample_set() {
-  robot::StdParams pi = robot::standard_parameters(robot::nominal());
-  pi(3) = -1.25e-3;  // any values, also negative ones, must survive bit-exactly
-  return params::ParamSet::from(params::identity_of(robot::nominal()), pi, params::kFlagIdentified);
+  robot::ModelParams m = robot::nominal_model_params(robot::nominal());
+  m.arm(3) = -1.25e-3;  // any values, also negative ones, must survive bit-exactly
+  m.payload.inertia_com_kgm2(0, 1) = m.payload.inertia_com_kgm2(1, 0) = 1.0e-4;
+  m.payload.com_m.x() = -0.0123;
+  return params::ParamSet::from(params::identity_of(robot::nominal()), m, params::kFlagIdentified);
+}
+
+std::vector<std::uint8_t> v1_bytes_of(const params::ParamSet& s) {
+  std::vector<std::uint8_t> b(params::kFileSizeV1);
+  EXPECT_EQ(params::write_param_file_v1(s, b.data(), b.size()), params::kFileSizeV1);
+  return b;
+}
+
+bool same_bits(double a, double b) {
+  return std::memcmp(&a, &b, sizeof a) == 0;
 }
 
 std::vector<std::uint8_t> bytes_of(const params::ParamSet& s) {
@@ -62,6 +76,15 @@ TEST(ParamFile, RoundTripIsBitExact) {
   for (std::size_t i = 0; i < params::kNumParams; ++i) {
     EXPECT_EQ(std::memcmp(&in.pi[i], &out.pi[i], sizeof(double)), 0) << i;
   }
+  EXPECT_FALSE(out.payload_lumped);
+  EXPECT_TRUE(same_bits(out.payload.mass_kg, in.payload.mass_kg));
+  for (int r = 0; r < 3; ++r) {
+    EXPECT_TRUE(same_bits(out.payload.com_m(r), in.payload.com_m(r)));
+    for (int c = 0; c < 3; ++c)
+      EXPECT_TRUE(same_bits(out.payload.inertia_com_kgm2(r, c), in.payload.inertia_com_kgm2(r, c)));
+  }
+  EXPECT_EQ(b.size(), 800u);
+  EXPECT_EQ(b[4], 2);  // format 2
   EXPECT_EQ(out.flags, params::kFlagIdentified);
   EXPECT_EQ(out.identity.fingerprint, params::robot_fingerprint(robot::nominal()));
   EXPECT_STREQ(out.identity.name.data(), params::kRobotName);
@@ -81,7 +104,7 @@ TEST(ParamFile, EveryTruncationIsRefused) {
   std::vector<std::uint8_t> longer = b;
   longer.push_back(0);
   EXPECT_EQ(parse(longer, out), ParamError::kTooLong);
-  EXPECT_EQ(params::parse_param_file(nullptr, 720, params::identity_of(robot::nominal()), out),
+  EXPECT_EQ(params::parse_param_file(nullptr, 800, params::identity_of(robot::nominal()), out),
             ParamError::kNullBuffer);
 }
 
@@ -110,9 +133,15 @@ TEST(ParamFile, MismatchesGetTheirOwnCode) {
   }
   {
     auto b = bytes_of(sample_set());
-    b[4] = 2;  // format version 2, CRC recomputed: a well-formed file of an unknown format
+    b[4] = 3;  // format version 3, CRC recomputed: a well-formed file of an unknown format
     refresh_crc(b);
     EXPECT_EQ(parse(b, out), ParamError::kUnsupportedFormat);
+  }
+  {
+    auto b = bytes_of(sample_set());
+    b[6] = 1;  // format 2 with layout 1: the layout belongs to format 1
+    refresh_crc(b);
+    EXPECT_EQ(parse(b, out), ParamError::kLayoutMismatch);
   }
   {
     auto b = bytes_of(sample_set());
@@ -169,9 +198,96 @@ TEST(ParamFile, MismatchesGetTheirOwnCode) {
   }
 }
 
+TEST(ParamFile, BadLoadDataIsRefused) {
+  params::ParamSet out;
+  const params::ParamSet good = sample_set();
+  auto refused = [&](auto change) {
+    params::ParamSet s = good;
+    change(s);
+    return parse(bytes_of(s), out);
+  };
+  EXPECT_EQ(refused([](params::ParamSet& s) { s.payload.mass_kg = 10.5; }),
+            ParamError::kBadPayload);
+  EXPECT_EQ(refused([](params::ParamSet& s) { s.payload.com_m.z() = 0.4; }),
+            ParamError::kBadPayload);
+  EXPECT_EQ(refused([](params::ParamSet& s) { s.payload.inertia_com_kgm2(2, 2) = 0.01; }),
+            ParamError::kBadPayload);  // Izz > Ixx + Iyy
+  EXPECT_EQ(refused([](params::ParamSet& s) {
+              s.payload.mass_kg = 0.0;  // inertia without mass
+            }),
+            ParamError::kBadPayload);
+  EXPECT_EQ(refused([](params::ParamSet& s) {
+              s.payload.inertia_com_kgm2(0, 0) = std::numeric_limits<double>::quiet_NaN();
+            }),
+            ParamError::kNonFinite);
+  {
+    // Flagged lumped but carrying a payload: ambiguous, refused.
+    auto b = bytes_of(good);
+    b[40] |= static_cast<std::uint8_t>(params::kFlagPayloadLumped);
+    refresh_crc(b);
+    EXPECT_EQ(parse(b, out), ParamError::kBadPayload);
+  }
+  // No payload at all is fine; so is a lumped whole model (its flag, an all-zero block).
+  EXPECT_EQ(refused([](params::ParamSet& s) { s.payload = robot::no_payload(); }), ParamError::kOk);
+  EXPECT_FALSE(out.payload_lumped);
+  const params::ParamSet lumped = params::ParamSet::from(
+      params::identity_of(robot::nominal()), robot::standard_parameters(robot::nominal()), 0u);
+  ASSERT_EQ(parse(bytes_of(lumped), out), ParamError::kOk);
+  EXPECT_TRUE(out.payload_lumped);
+  EXPECT_EQ(out.payload.mass_kg, 0.0);
+  EXPECT_EQ(out.flags, 0u);
+  EXPECT_EQ(out.std_params(), robot::standard_parameters(robot::nominal()));
+}
+
+// Format 1 (720 bytes, payload lumped into link 6) is still read: its parameters as they are,
+// no load data. Every check still applies to it.
+TEST(ParamFile, ReadsFormat1WithThePayloadLumpedIn) {
+  const params::ParamSet in = sample_set();
+  const auto b = v1_bytes_of(in);
+  EXPECT_EQ(b[4], 1);
+  params::ParamSet out;
+  ASSERT_EQ(parse(b, out), ParamError::kOk);
+  EXPECT_TRUE(out.payload_lumped);
+  EXPECT_EQ(out.payload.mass_kg, 0.0);
+  EXPECT_EQ(out.flags, params::kFlagIdentified);
+  // The whole model is what format 1 carried: the arm with the payload lumped in.
+  EXPECT_EQ(out.std_params(), in.std_params());
+  EXPECT_LT(
+      (out.std_params() - robot::with_payload(in.arm_params(), in.payload)).cwiseAbs().maxCoeff(),
+      1e-15);
+  for (std::size_t n = 0; n < params::kFileSizeV1; n += 7)
+    EXPECT_EQ(params::parse_param_file(b.data(), n, params::identity_of(robot::nominal()), out),
+              ParamError::kTruncated)
+        << n;
+  std::vector<std::uint8_t> longer = b;
+  longer.push_back(0);
+  EXPECT_EQ(parse(longer, out), ParamError::kTooLong);
+  int refused = 0;
+  for (std::size_t byte = 0; byte < params::kFileSizeV1; ++byte) {
+    std::vector<std::uint8_t> f = b;
+    f[byte] = static_cast<std::uint8_t>(f[byte] ^ (1u << (byte % 8)));
+    refused += parse(f, out) != ParamError::kOk;
+  }
+  EXPECT_EQ(refused, static_cast<int>(params::kFileSizeV1));
+  {
+    auto f = b;
+    f[40] |= static_cast<std::uint8_t>(params::kFlagPayloadLumped);  // not a format-1 flag
+    const std::uint32_t c = params::crc32(f.data(), params::kCrcOffsetV1);
+    for (int k = 0; k < 4; ++k)
+      f[params::kCrcOffsetV1 + static_cast<std::size_t>(k)] =
+          static_cast<std::uint8_t>(c >> (8 * k));
+    EXPECT_EQ(parse(f, out), ParamError::kBadFlags);
+  }
+  // Written again, it becomes a format-2 file flagged lumped, and reads back the same.
+  params::ParamSet again;
+  ASSERT_EQ(parse(bytes_of(out), again), ParamError::kOk);
+  EXPECT_TRUE(again.payload_lumped);
+  EXPECT_EQ(again.pi, out.pi);
+}
+
 TEST(ParamFile, EveryCodeHasItsOwnMessage) {
   std::set<std::string> seen;
-  for (int c = 0; c <= static_cast<int>(ParamError::kNullBuffer); ++c) {
+  for (int c = 0; c <= static_cast<int>(params::kLastParamError); ++c) {
     const std::string m = params::to_string(static_cast<ParamError>(c));
     EXPECT_FALSE(m.empty());
     EXPECT_TRUE(seen.insert(m).second) << m;
@@ -267,4 +383,8 @@ TEST(ParamFile, CompiledInFileMatchesThisRobot) {
             ParamError::kOk);
   EXPECT_EQ(out.flags, params::kFlagIdentified);
   EXPECT_GT(out.pi[static_cast<std::size_t>(5 * robot::kParamsPerJoint + robot::kM)], 0.0);
+  // Format 2: the arm alone, the demo's 3 kg beside it as load data.
+  EXPECT_FALSE(out.payload_lumped);
+  EXPECT_EQ(out.payload.mass_kg, 3.0);
+  EXPECT_LT(out.pi[static_cast<std::size_t>(5 * robot::kParamsPerJoint + robot::kM)], 1.0);
 }
