@@ -37,7 +37,9 @@ bool same(const can::FwStatus& a, const can::FwStatus& b) {
          a.bad_frames == b.bad_frames && a.deadline_misses == b.deadline_misses;
 }
 bool same(const can::Command& a, const can::Command& b) {
-  return a.code == b.code && a.token == b.token && a.argument == b.argument;
+  return a.code == b.code && a.token == b.token && a.argument == b.argument &&
+         a.payload.mass_g == b.payload.mass_g && a.payload.com_0p1mm == b.payload.com_0p1mm &&
+         a.payload.inertia_1e6kgm2 == b.payload.inertia_1e6kgm2;
 }
 bool same(const can::Reply& a, const can::Reply& b) {
   return a.code == b.code && a.token == b.token && a.result == b.result && a.state == b.state &&
@@ -159,6 +161,9 @@ can::Command sentinel() {
   m.code = can::CommandCode::kSetMethod;
   m.token = 0xA5;
   m.argument = 2;
+  m.payload.mass_g = 77;
+  m.payload.com_0p1mm = {1, -2, 3};
+  m.payload.inertia_1e6kgm2 = {4, 5, 6, -7, 8, -9};
   return m;
 }
 template <>
@@ -191,9 +196,18 @@ can::Nmt sentinel() {
   return can::Nmt{can::kNmtPreOperational, 0x10};
 }
 
+// Whether a decoded message must travel as CAN FD beyond what its type says (set payload).
+template <typename M>
+bool needs_fd(const M&) {
+  return false;
+}
+bool needs_fd(const can::Command& m) {
+  return m.code == can::CommandCode::kSetPayload;
+}
+
 // One decoder of a node-less message type against the frame.
 template <typename M>
-void check_decoder(const can::Frame& f, bool requires_fd) {
+void check_decoder(const can::Frame& f, bool type_requires_fd) {
   M m = sentinel<M>();
   const can::Reject r = can::decode(f, m);
   if (r != can::Reject::kNone) {
@@ -201,6 +215,7 @@ void check_decoder(const can::Frame& f, bool requires_fd) {
     return;
   }
   FUZZ_CHECK(in_range(m));
+  const bool requires_fd = type_requires_fd || needs_fd(m);
   can::Frame g;
   FUZZ_CHECK(can::encode(m, g) == can::Reject::kNone);
   FUZZ_CHECK(fuzz::same_frame(f, g, requires_fd));

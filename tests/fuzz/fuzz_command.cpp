@@ -1,6 +1,7 @@
 // libFuzzer harness: the command parser — command frames (0x610) from an outside client, decoded
 // (can::decode(Frame, Command)) and executed by the firmware session, interleaved with ticks on
-// steady feedback so that enable, start, stop and clear-fault all become reachable. Invariants:
+// steady feedback so that enable, start, stop, clear-fault and set payload (FD 48 bytes, any
+// scaled integers: the controller's validation answers) all become reachable. Invariants:
 //   - a command frame that decodes re-encodes to the same bytes;
 //   - a refused frame is never executed: no reply, state and queue unchanged;
 //   - an executed command is answered by exactly one reply that echoes code and token, whose
@@ -37,6 +38,9 @@ bool event_of(can::CommandCode c, control::Event& e) {
       return true;
     case can::CommandCode::kClearFault:
       e = control::Event::kCmdClearFault;
+      return true;
+    case can::CommandCode::kSetPayload:
+      e = control::Event::kCmdSetPayload;
       return true;
     case can::CommandCode::kStatusRequest:
       return false;

@@ -99,6 +99,10 @@ int main(int argc, char** argv) {
   ok &= write(dir + "/codec/status", one(f));
   can::encode(can::Command{can::CommandCode::kSetMethod, 5, 1}, f);
   ok &= write(dir + "/codec/command", one(f));
+  can::Command sp{can::CommandCode::kSetPayload, 6, 0, {}};
+  can::payload_to_wire(robot::payload_of(robot::nominal()), sp.payload);
+  can::encode(sp, f);
+  ok &= write(dir + "/codec/set_payload", one(f));
   can::Reply rp;
   rp.code = 1;
   rp.token = 5;
@@ -118,13 +122,27 @@ int main(int argc, char** argv) {
   can::encode(can::Nmt{can::kNmtStop, 0}, f);
   ok &= write(dir + "/codec/nmt", one(f));
 
-  // ---- param_file: valid, truncated, bit-flipped, another robot, another format version ----
+  // ---- param_file: valid (format 2, arm + payload), format 1, lumped, truncated, bit-flipped,
+  // another robot, an unknown format version, a bad payload ----
   const params::RobotIdentity id = params::identity_of(robot::nominal());
   const params::ParamSet set = params::ParamSet::from(
-      id, robot::standard_parameters(robot::nominal()), params::kFlagIdentified);
+      id, robot::nominal_model_params(robot::nominal()), params::kFlagIdentified);
   Bytes file(params::kFileSize);
   params::write_param_file(set, file.data(), file.size());
   ok &= write(dir + "/param_file/valid", file);
+  Bytes v1(params::kFileSizeV1);
+  params::write_param_file_v1(set, v1.data(), v1.size());
+  ok &= write(dir + "/param_file/format_v1", v1);
+  Bytes lumped(params::kFileSize);
+  params::write_param_file(
+      params::ParamSet::from(id, robot::standard_parameters(robot::nominal()), 0u), lumped.data(),
+      lumped.size());
+  ok &= write(dir + "/param_file/lumped", lumped);
+  params::ParamSet heavy = set;
+  heavy.payload.mass_kg = 12.0;  // refused: kBadPayload (the CRC is right)
+  Bytes bad_payload(params::kFileSize);
+  params::write_param_file(heavy, bad_payload.data(), bad_payload.size());
+  ok &= write(dir + "/param_file/bad_payload", bad_payload);
   ok &= write(dir + "/param_file/truncated", Bytes(file.begin(), file.begin() + 300));
   Bytes flipped = file;
   flipped[100] ^= 0x10u;
@@ -134,9 +152,9 @@ int main(int argc, char** argv) {
   Bytes wrong(params::kFileSize);
   params::write_param_file(other, wrong.data(), wrong.size());
   ok &= write(dir + "/param_file/other_robot", wrong);
-  Bytes v2 = file;
-  v2[4] = 2;
-  ok &= write(dir + "/param_file/format_v2", v2);
+  Bytes v3 = file;
+  v3[4] = 3;
+  ok &= write(dir + "/param_file/format_v3", v3);
 
   // ---- command: ticks, enable, start, stop, lost feedback (watchdog), clear, method ----
   auto cmd = [](Bytes& b, can::CommandCode c, std::uint8_t arg = 0) {
@@ -163,6 +181,35 @@ int main(int argc, char** argv) {
   cmd(c1, can::CommandCode::kStatusRequest);
   cmd(c1, can::CommandCode::kDisable);
   ok &= write(dir + "/command/enable_start_stop_fault_clear", c1);
+  // Set payload (FD 48): told in disabled, refused while tracking and for 12 kg, then none.
+  auto payload_cmd = [](Bytes& b, double mass_kg) {
+    can::Command m{can::CommandCode::kSetPayload, 0x43, 0, {}};
+    robot::Payload p = robot::scaled_payload(robot::nominal(), 3.0);
+    p.mass_kg = mass_kg;
+    can::payload_to_wire(p, m.payload);
+    can::Frame fr;
+    can::encode(m, fr);
+    b.push_back(0x38);  // a 0x610 frame, FD, length byte follows
+    b.push_back(fr.len);
+    for (std::size_t i = 0; i < fr.len; ++i)
+      b.push_back(fr.data[i]);
+  };
+  Bytes c3;
+  c3.push_back(0x84);
+  payload_cmd(c3, 1.5);
+  c3.push_back(0x80);
+  cmd(c3, can::CommandCode::kEnable);
+  c3.push_back(0x8F);
+  cmd(c3, can::CommandCode::kStart);
+  c3.push_back(0x84);
+  payload_cmd(c3, 3.0);   // refused: tracking
+  payload_cmd(c3, 12.0);  // refused: mass
+  cmd(c3, can::CommandCode::kStop);
+  c3.push_back(0x8F);
+  c3.push_back(0x8F);
+  payload_cmd(c3, 3.0);
+  c3.push_back(0x80);
+  ok &= write(dir + "/command/set_payload", c3);
   Bytes c2;
   cmd(c2, can::CommandCode::kStart);  // refused in boot
   c2.push_back(0x40);                 // zeroed reserved bytes, code 0 (unknown)

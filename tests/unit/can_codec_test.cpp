@@ -5,13 +5,16 @@
 
 #include <bit>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <random>
+#include <string>
 
 #include "ffdrive/can/budget.hpp"
 #include "ffdrive/can/bus_load.hpp"
 #include "ffdrive/can/codec.hpp"
+#include "ffdrive/control/state_machine.hpp"
 
 using namespace ffdrive;
 using namespace ffdrive::can;
@@ -568,4 +571,121 @@ TEST(CanBusLoad, ChosenMappingFitsCanFdAtHalfLoad) {
   // Six single-axis drives do not fit either bus.
   EXPECT_GT(bus_load(kPerAxisClassic.data(), kPerAxisClassic.size(), kClassic1M), 1.0);
   EXPECT_GT(bus_load(kPerAxisFd.data(), kPerAxisFd.size(), kFd1M5M), 0.5);
+}
+
+// ---- Set payload (0x610 code 0x08, FD 48): the load data as scaled integers ----
+
+namespace {
+
+Frame payload_frame(std::uint8_t token, const robot::Payload& p) {
+  Command c{CommandCode::kSetPayload, token, 0, {}};
+  EXPECT_EQ(payload_to_wire(p, c.payload), Reject::kNone);
+  Frame f;
+  EXPECT_EQ(encode(c, f), Reject::kNone);
+  return f;
+}
+
+std::string hex(const Frame& f) {
+  std::string s;
+  char b[3];
+  for (std::size_t i = 0; i < f.len; ++i) {
+    std::snprintf(b, sizeof b, "%02X", f.data[i]);
+    s += b;
+  }
+  return s;
+}
+
+}  // namespace
+
+TEST(CanCodec, SetPayloadRoundTripsItsScaledIntegers) {
+  const robot::Payload p = robot::payload_of(robot::nominal());
+  const Frame f = payload_frame(1, p);
+  EXPECT_EQ(f.id, 0x610u);
+  EXPECT_TRUE(f.fd);
+  EXPECT_EQ(f.len, 48);
+  // The example of docs/protocol.md: cansend vcan0 610##1<these bytes>.
+  EXPECT_EQ(hex(f),
+            "08010000B80B0000000000000000000052030000800C0000800C0000800C00000000000000000000"
+            "0000000000000000");
+  Command d;
+  ASSERT_EQ(decode(f, d), Reject::kNone);
+  EXPECT_EQ(d.code, CommandCode::kSetPayload);
+  EXPECT_EQ(d.token, 1);
+  EXPECT_EQ(d.payload.mass_g, 3000u);
+  EXPECT_EQ(d.payload.com_0p1mm[2], 850);
+  EXPECT_EQ(d.payload.inertia_1e6kgm2[0], 3200);
+  const robot::Payload back = payload_from_wire(d.payload);
+  EXPECT_DOUBLE_EQ(back.mass_kg, 3.0);
+  EXPECT_NEAR(back.com_m.z(), 0.085, 1e-15);
+  EXPECT_NEAR(back.inertia_com_kgm2(1, 1), 0.0032, 1e-18);
+  EXPECT_EQ(back.inertia_com_kgm2, back.inertia_com_kgm2.transpose());
+  EXPECT_EQ(robot::validate_payload(back), robot::PayloadError::kOk);
+  // Products of inertia and negative coordinates keep their sign and place.
+  robot::Payload q = p;
+  q.com_m = Vec3<double>(-0.0123, 0.0456, 0.1);
+  q.inertia_com_kgm2(0, 1) = q.inertia_com_kgm2(1, 0) = -2.5e-4;
+  q.inertia_com_kgm2(1, 2) = q.inertia_com_kgm2(2, 1) = 1.0e-4;
+  ASSERT_EQ(decode(payload_frame(2, q), d), Reject::kNone);
+  const robot::Payload qb = payload_from_wire(d.payload);
+  EXPECT_LT((qb.com_m - q.com_m).cwiseAbs().maxCoeff(), 0.5e-4);
+  EXPECT_LT((qb.inertia_com_kgm2 - q.inertia_com_kgm2).cwiseAbs().maxCoeff(), 0.5e-6);
+}
+
+TEST(CanCodec, SetPayloadFramesAreRefusedForEveryMalformation) {
+  const Frame good = payload_frame(3, robot::payload_of(robot::nominal()));
+  Command out;
+  out.token = 0x77;
+  Frame bad = good;
+  bad.fd = false;  // classic cannot carry 48 bytes
+  EXPECT_EQ(decode(bad, out), Reject::kWrongFormat);
+  bad = good;
+  bad.len = 8;  // the 8-byte command shape with code 8
+  EXPECT_EQ(decode(bad, out), Reject::kWrongLength);
+  bad = good;
+  bad.len = 64;
+  EXPECT_EQ(decode(bad, out), Reject::kWrongLength);
+  bad = good;
+  bad.data[3] = 1;  // reserved
+  EXPECT_EQ(decode(bad, out), Reject::kReservedNonZero);
+  bad = good;
+  bad.data[46] = 1;  // padding
+  EXPECT_EQ(decode(bad, out), Reject::kReservedNonZero);
+  bad = good;
+  bad.data[2] = 1;  // set payload takes no argument
+  EXPECT_EQ(decode(bad, out), Reject::kBadArgument);
+  // Another command in a 48-byte frame is not a command of this protocol.
+  bad = good;
+  bad.data[0] = static_cast<std::uint8_t>(CommandCode::kEnable);
+  EXPECT_EQ(decode(bad, out), Reject::kWrongLength);
+  EXPECT_EQ(out.token, 0x77);  // every refusal left the output alone
+  // Any scaled value decodes (validation is the controller's, answered in the reply).
+  bad = good;
+  put_u32(bad, 4, 0xFFFFFFFFu);
+  put_i32(bad, 20, -5);
+  ASSERT_EQ(decode(bad, out), Reject::kNone);
+  EXPECT_EQ(out.payload.mass_g, 0xFFFFFFFFu);
+  EXPECT_NE(robot::validate_payload(payload_from_wire(out.payload)), robot::PayloadError::kOk);
+}
+
+TEST(CanCodec, PayloadToWireRefusesWhatTheFieldsCannotHold) {
+  PayloadWire w;
+  w.mass_g = 123;
+  robot::Payload p = robot::payload_of(robot::nominal());
+  p.mass_kg = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(payload_to_wire(p, w), Reject::kNonFinite);
+  p = robot::payload_of(robot::nominal());
+  p.com_m.x() = std::numeric_limits<double>::infinity();
+  EXPECT_EQ(payload_to_wire(p, w), Reject::kNonFinite);
+  p = robot::payload_of(robot::nominal());
+  p.mass_kg = -1.0;
+  EXPECT_EQ(payload_to_wire(p, w), Reject::kBadArgument);
+  p = robot::payload_of(robot::nominal());
+  p.inertia_com_kgm2(2, 2) = 3000.0;  // 3e9 µkg·m² does not fit an i32
+  EXPECT_EQ(payload_to_wire(p, w), Reject::kBadArgument);
+  p = robot::payload_of(robot::nominal());
+  p.com_m.y() = -3.0e5;  // beyond the i32 of 0.1 mm (±214.7 km)
+  EXPECT_EQ(payload_to_wire(p, w), Reject::kBadArgument);
+  EXPECT_EQ(w.mass_g, 123u);  // untouched by every refusal
+  // The result codes of the reply cover the controller's refusals.
+  EXPECT_EQ(kMaxRefusalCode, static_cast<std::uint8_t>(control::kLastRefusal));
 }

@@ -8,6 +8,7 @@
 #include <cstdint>
 
 #include "ffdrive/can/protocol.hpp"
+#include "ffdrive/robot/payload.hpp"
 
 namespace ffdrive::can {
 
@@ -238,9 +239,9 @@ constexpr Reject decode(const Frame& f, DriveTorque& m) {
 //  0 u16 seq | 2 u8 state | 3 u8 method | 4 u16 statusword | 6 u8 last_refusal |
 //  7 u8 saturated_mask | 8 u32 faults | 12 u32 tick | 16 u16 bad_frames | 18 u16 deadline_misses
 
-inline constexpr std::uint8_t kMaxStateCode = 5;         // control::State::kFault
-inline constexpr std::uint8_t kMaxMethodCode = 2;        // control::Method::kComplete
-inline constexpr std::uint8_t kMaxRefusalCode = 6;       // control::Refusal::kNotInternal
+inline constexpr std::uint8_t kMaxStateCode = 5;     // control::State::kFault
+inline constexpr std::uint8_t kMaxMethodCode = 2;    // control::Method::kComplete
+inline constexpr std::uint8_t kMaxRefusalCode = 13;  // control::Refusal::kPayloadInertiaWithoutMass
 inline constexpr std::uint32_t kFaultBitsMask = 0x3FFu;  // control::Fault bits 0..9
 
 constexpr Reject check_status_fields(std::uint8_t state, std::uint8_t method, std::uint8_t refusal,
@@ -297,6 +298,10 @@ constexpr Reject decode(const Frame& f, FwStatus& m) {
 
 // ---- Command (0x610, 8 bytes, classic or FD) ----
 //  0 u8 code | 1 u8 token | 2 u8 argument | 3..7 reserved zero
+// ---- Set payload (0x610 code 0x08, FD 48) ----
+//  0 u8 code 0x08 | 1 u8 token | 2 u8 argument 0 | 3 u8 reserved | 4 u32 mass_g |
+//  8 + 4k i32 com_0p1mm[k], k = 0..2 | 20 + 4k i32 inertia_1e6kgm2[k], k = 0..5 (Ixx Iyy Izz
+//  Ixy Ixz Iyz) | 44..47 zero padding
 
 constexpr Reject check_command(std::uint8_t code, std::uint8_t argument) {
   if (!command_defined(code))
@@ -314,7 +319,16 @@ constexpr Reject encode(const Command& m, Frame& f) {
   if (const Reject r = check_command(static_cast<std::uint8_t>(m.code), m.argument);
       r != Reject::kNone)
     return r;
-  begin(f, kFwCommandId, kCommandLen, false);
+  if (m.code == CommandCode::kSetPayload) {
+    begin(f, kFwCommandId, kSetPayloadLen, true);
+    put_u32(f, 4, m.payload.mass_g);
+    for (std::size_t k = 0; k < 3; ++k)
+      put_i32(f, 8 + 4 * k, m.payload.com_0p1mm[k]);
+    for (std::size_t k = 0; k < 6; ++k)
+      put_i32(f, 20 + 4 * k, m.payload.inertia_1e6kgm2[k]);
+  } else {
+    begin(f, kFwCommandId, kCommandLen, false);
+  }
   f.data[0] = static_cast<std::uint8_t>(m.code);
   f.data[1] = m.token;
   f.data[2] = m.argument;
@@ -322,15 +336,86 @@ constexpr Reject encode(const Command& m, Frame& f) {
 }
 
 constexpr Reject decode(const Frame& f, Command& m) {
-  if (const Reject r = check_header(f, kFwCommandId, kCommandLen, false); r != Reject::kNone)
+  // Set payload has its own length and needs FD; every other command is 8 bytes.
+  const bool set_payload =
+      f.id == kFwCommandId && f.data[0] == static_cast<std::uint8_t>(CommandCode::kSetPayload);
+  if (const Reject r =
+          check_header(f, kFwCommandId, set_payload ? kSetPayloadLen : kCommandLen, set_payload);
+      r != Reject::kNone)
     return r;
-  if (!zero_from(f, 3, 8))
+  if (set_payload ? (f.data[3] != 0u || !zero_from(f, 44, 48)) : !zero_from(f, 3, 8))
     return Reject::kReservedNonZero;
   if (const Reject r = check_command(f.data[0], f.data[2]); r != Reject::kNone)
     return r;
-  m.code = static_cast<CommandCode>(f.data[0]);
-  m.token = f.data[1];
-  m.argument = f.data[2];
+  Command out;
+  out.code = static_cast<CommandCode>(f.data[0]);
+  out.token = f.data[1];
+  out.argument = f.data[2];
+  if (set_payload) {
+    out.payload.mass_g = get_u32(f, 4);
+    for (std::size_t k = 0; k < 3; ++k)
+      out.payload.com_0p1mm[k] = get_i32(f, 8 + 4 * k);
+    for (std::size_t k = 0; k < 6; ++k)
+      out.payload.inertia_1e6kgm2[k] = get_i32(f, 20 + 4 * k);
+  }
+  m = out;
+  return Reject::kNone;
+}
+
+// The wire's scaled integers as a payload (exact decimal scaling; the controller validates).
+inline robot::Payload payload_from_wire(const PayloadWire& w) {
+  robot::Payload p;
+  p.mass_kg = static_cast<double>(w.mass_g) * 1e-3;
+  for (Eigen::Index k = 0; k < 3; ++k)
+    p.com_m(k) = static_cast<double>(w.com_0p1mm[static_cast<std::size_t>(k)]) * 1e-4;
+  const auto& i = w.inertia_1e6kgm2;
+  auto v = [&](std::size_t k) { return static_cast<double>(i[k]) * 1e-6; };
+  p.inertia_com_kgm2 << v(0), v(3), v(4), v(3), v(1), v(5), v(4), v(5), v(2);
+  return p;
+}
+
+namespace detail {
+
+// Nearest integer of x / unit; refuses NaN/±Inf (kNonFinite) and values outside [lo, hi].
+inline Reject scaled(double x, double unit, double lo, double hi, std::int64_t& out) {
+  const double v = x / unit;
+  if (!(v == v) || v > 1e300 || v < -1e300)
+    return Reject::kNonFinite;
+  const double r = v >= 0.0 ? v + 0.5 : v - 0.5;
+  if (r > hi + 1.0 || r < lo - 1.0)
+    return Reject::kBadArgument;
+  const auto n = static_cast<std::int64_t>(r);
+  if (static_cast<double>(n) > hi || static_cast<double>(n) < lo)
+    return Reject::kBadArgument;
+  out = n;
+  return Reject::kNone;
+}
+
+}  // namespace detail
+
+// A payload as the wire's scaled integers, rounded to nearest (a client's side). Refuses what
+// the fields cannot hold: NaN/±Inf (kNonFinite), a negative mass or a value beyond the field
+// (kBadArgument); whether the payload is valid is the controller's to say.
+inline Reject payload_to_wire(const robot::Payload& p, PayloadWire& out) {
+  PayloadWire w;
+  std::int64_t n = 0;
+  if (const Reject r = detail::scaled(p.mass_kg, 1e-3, 0.0, 4294967295.0, n); r != Reject::kNone)
+    return r;
+  w.mass_g = static_cast<std::uint32_t>(n);
+  constexpr double kLo = -2147483648.0, kHi = 2147483647.0;
+  for (Eigen::Index k = 0; k < 3; ++k) {
+    if (const Reject r = detail::scaled(p.com_m(k), 1e-4, kLo, kHi, n); r != Reject::kNone)
+      return r;
+    w.com_0p1mm[static_cast<std::size_t>(k)] = static_cast<std::int32_t>(n);
+  }
+  const Mat3<double>& i = p.inertia_com_kgm2;
+  const double entries[6] = {i(0, 0), i(1, 1), i(2, 2), i(0, 1), i(0, 2), i(1, 2)};
+  for (std::size_t k = 0; k < 6; ++k) {
+    if (const Reject r = detail::scaled(entries[k], 1e-6, kLo, kHi, n); r != Reject::kNone)
+      return r;
+    w.inertia_1e6kgm2[k] = static_cast<std::int32_t>(n);
+  }
+  out = w;
   return Reject::kNone;
 }
 

@@ -70,6 +70,7 @@ inline constexpr std::uint8_t kDriveTorqueLen = 32;    // CAN FD (28 used, 4 zer
 inline constexpr std::uint8_t kDriveCommandLen = 64;   // CAN FD (56 used, 8 zero padding)
 inline constexpr std::uint8_t kFwStatusLen = 20;       // CAN FD
 inline constexpr std::uint8_t kCommandLen = 8;         // classic or FD
+inline constexpr std::uint8_t kSetPayloadLen = 48;     // CAN FD (44 used, 4 zero padding)
 inline constexpr std::uint8_t kReplyLen = 8;           // classic
 inline constexpr std::uint8_t kEmcyLen = 8;            // classic
 inline constexpr std::uint8_t kHeartbeatLen = 1;       // classic
@@ -199,14 +200,24 @@ enum class CommandCode : std::uint8_t {
   kSetMethod = 0x05,  // argument: 0 pd, 1 gravity, 2 complete
   kClearFault = 0x06,
   kStatusRequest = 0x07,
+  kSetPayload = 0x08,  // FD 48 bytes: the payload as scaled integers (PayloadWire), argument 0
 };
 
 constexpr bool command_defined(std::uint8_t c) {
-  return c >= 0x01 && c <= 0x07;
+  return c >= 0x01 && c <= 0x08;
 }
 
-// Reply result byte: 0 accepted, 1..6 the controller's Refusal codes.
+// Reply result byte: 0 accepted, 1..13 the controller's Refusal codes (control::Refusal).
 inline constexpr std::uint8_t kResultAccepted = 0;
+
+// Load data on the wire (set payload, 0x610 code 0x08): scaled integers in the link-6 frame,
+// whose origin is the flange. Any value decodes; the controller validates the payload and
+// answers a refusal in the reply (docs/protocol.md).
+struct PayloadWire {
+  std::uint32_t mass_g = 0;                       // 1 g
+  std::array<std::int32_t, 3> com_0p1mm{};        // x, y, z in 0.1 mm
+  std::array<std::int32_t, 6> inertia_1e6kgm2{};  // about the COM: Ixx Iyy Izz Ixy Ixz Iyz, 1e-6
+};
 
 // ---- NMT (0x000) ----
 
@@ -282,11 +293,17 @@ struct FwStatus {
   std::uint16_t deadline_misses = 0;  // real-time ticks missed since boot (saturating)
 };
 
-// Client -> firmware (0x610, 8 bytes, classic or FD).
+// Client -> firmware (0x610, 8 bytes classic or FD; set payload: FD 48 bytes).
 struct Command {
   CommandCode code = CommandCode::kStatusRequest;
   std::uint8_t token = 0;     // echoed in the reply, lets a client match answers
   std::uint8_t argument = 0;  // kSetMethod: method; others 0
+  PayloadWire payload;        // kSetPayload only (zero otherwise)
+
+  constexpr Command() = default;
+  // {code, token, argument} as before the payload existed; the payload only where it is used.
+  constexpr Command(CommandCode c, std::uint8_t t, std::uint8_t a, const PayloadWire& p = {})
+      : code(c), token(t), argument(a), payload(p) {}
 };
 
 // Firmware -> client (0x590, 8 bytes classic).

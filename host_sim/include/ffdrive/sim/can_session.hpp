@@ -59,6 +59,13 @@ struct SessionConfig {
   // The drive maps its torque-actual TPDO2 (0x281, identification runs): a lockstep caller
   // waits for it too (inputs_ready()), and each row records it as motor_torque_actual_Nm.
   bool expect_torque_actual = false;
+  // The controller's payload (load data), told at boot; a client changes it with the set
+  // payload command (0x610 code 0x08). The plant's true payload is the drive's own.
+  robot::Payload payload = robot::payload_of(robot::nominal());
+  // The controller's arm parameters (no payload, e.g. params::ParamSet::arm_params());
+  // otherwise the description's arm.
+  bool use_arm_params = false;
+  robot::StdParams arm_params = robot::StdParams::Zero();
 };
 
 // What the tick decided about the feedback and the drive, one record per tick: the hil checks
@@ -103,8 +110,16 @@ class FirmwareSession {
       : port_(port),
         cfg_(cfg),
         q_points_(std::move(q_points)),
-        model_(robot::make_rnea_model<S>(desc)),
-        ctrl_(make_controller_config(desc, cfg, gain_pose), model_) {
+        ctrl_(make_controller_config(desc, cfg, gain_pose),
+              robot::make_rnea_model<S>(desc, arm_params_of(desc, cfg)),
+              robot::link_parameters(arm_params_of(desc, cfg), kNumJoints - 1)) {
+    // The load data at boot: a payload the controller refuses ends the run before it starts.
+    const control::Refusal r = ctrl_.set_payload(cfg.payload);
+    if (r != control::Refusal::kNone) {
+      failure_ = std::string("the controller refused its payload: ") + control::to_string(r);
+      done_ = true;
+      phase_ = Phase::kDone;
+    }
     send_heartbeat(can::kHbBootUp);
   }
 
@@ -303,6 +318,10 @@ class FirmwareSession {
   std::uint16_t statusword() const { return make_statusword(); }
 
  private:
+  static robot::StdParams arm_params_of(const robot::Description& desc, const SessionConfig& cfg) {
+    return cfg.use_arm_params ? cfg.arm_params : robot::arm_parameters(desc);
+  }
+
   static control::ControllerConfig<S> make_controller_config(const robot::Description& desc,
                                                              const SessionConfig& cfg,
                                                              const JointVec<double>& pose) {
@@ -527,6 +546,9 @@ class FirmwareSession {
         break;
       case can::CommandCode::kStatusRequest:
         break;
+      case can::CommandCode::kSetPayload:
+        r = ctrl_.set_payload(can::payload_from_wire(c.payload));
+        break;
     }
     if (r != control::Refusal::kNone)
       ++stats_.commands_refused;
@@ -658,7 +680,6 @@ class FirmwareSession {
   hal::CanPort& port_;
   SessionConfig cfg_;
   std::vector<JointVec<double>> q_points_;
-  robot::RneaModel<S> model_;
   control::Controller<S> ctrl_;
   SessionStats stats_;
   BusStateMonitor bus_;
@@ -743,7 +764,8 @@ BusRunResult run_over_memory_bus(const std::vector<JointVec<double>>& q_points,
 // run_experiment (sim/experiment.hpp) over the in-memory bus: the same hold, path and hold,
 // every tick through the CAN protocol (µN·m torques on the wire, split into PD and offset).
 // Fills log, completed, message and gains; final_status carries state, faults and counters
-// only. Identified model parameters (use_model_params) are not supported yet: refused.
+// only. The controller gets controller_payload (and arm_params when use_arm_params); a lumped
+// whole model (use_model_params) is not supported over the bus: refused.
 ExperimentResult run_experiment_over_bus(const std::vector<JointVec<double>>& q_points,
                                          const ExperimentConfig& config);
 
