@@ -98,7 +98,9 @@ ExperimentResult run_experiment_over_bus(const std::vector<JointVec<double>>& q_
                                          const ExperimentConfig& config) {
   ExperimentResult res;
   if (config.use_model_params) {
-    res.message = "identified model parameters are not supported over the bus yet";
+    res.message =
+        "a lumped whole model (use_model_params) is not supported over the bus: give the arm "
+        "parameters (use_arm_params) and the controller's payload";
     return res;
   }
   if (q_points.size() < 2) {
@@ -109,6 +111,9 @@ ExperimentResult run_experiment_over_bus(const std::vector<JointVec<double>>& q_
   b.session.method = config.method;
   b.session.settle_s = config.settle_s;
   b.session.after_stop_s = config.after_stop_s;
+  b.session.payload = config.controller_payload;  // the plant keeps its own (b.plant)
+  b.session.use_arm_params = config.use_arm_params;
+  b.session.arm_params = config.arm_params;
   b.use_float = config.scalar == Scalar::kFloat;
   b.plant = config.plant;
   b.description = &config.controller_description;

@@ -2,6 +2,8 @@
 // plant, next tick. Deterministic: no clock, no threads, seeded plant.
 #include "ffdrive/sim/experiment.hpp"
 
+#include <memory>
+
 #include "ffdrive/control/controller.hpp"
 #include "ffdrive/control/setup.hpp"
 #include "ffdrive/hal/inproc.hpp"
@@ -41,6 +43,7 @@ control::ControllerStatus<double> status_to_double(const control::ControllerStat
   d.saturated_mask = s.saturated_mask;
   d.saturated_ticks = s.saturated_ticks;
   d.reference_index = s.reference_index;
+  d.payload_changes = s.payload_changes;
   d.timers = s.timers;
   return d;
 }
@@ -53,9 +56,11 @@ ExperimentResult run(const std::vector<JointVec<double>>& q_points, const Experi
     return res;
   }
   const robot::Description& desc = cfg.controller_description;
-  const robot::RneaModel<S> model = cfg.use_model_params
-                                        ? robot::make_rnea_model<S>(desc, cfg.model_params)
-                                        : robot::make_rnea_model<S>(desc);
+  // Load data unless a whole model with its payload lumped in is given.
+  const bool load_data = !cfg.use_model_params;
+  const robot::StdParams arm = cfg.use_arm_params ? cfg.arm_params : robot::arm_parameters(desc);
+  const robot::RneaModel<S> model = load_data ? robot::make_rnea_model<S>(desc, arm)
+                                              : robot::make_rnea_model<S>(desc, cfg.model_params);
   const control::Gains<double> gains_d = control::place_gains<double>(desc, q_points.front());
   control::Gains<S> gains;
   gains.kp_Nm_per_rad = gains_d.kp_Nm_per_rad.cast<S>();
@@ -64,7 +69,19 @@ ExperimentResult run(const std::vector<JointVec<double>>& q_points, const Experi
   control::ControllerConfig<S> ccfg = control::make_config<S>(desc, gains, cfg.method);
   for (std::size_t j = 0; j < kNumJoints; ++j)
     ccfg.zero_counts[j] = cfg.plant.encoder_zero_counts[j];
-  control::Controller<S> ctrl(ccfg, model);
+  const std::unique_ptr<control::Controller<S>> owned =
+      load_data ? std::make_unique<control::Controller<S>>(
+                      ccfg, model, robot::link_parameters(arm, kNumJoints - 1))
+                : std::make_unique<control::Controller<S>>(ccfg, model);
+  control::Controller<S>& ctrl = *owned;
+  if (load_data) {
+    // Told at boot; it takes effect at the first tick.
+    const control::Refusal pr = ctrl.set_payload(cfg.controller_payload);
+    if (pr != control::Refusal::kNone) {
+      res.message = std::string("controller payload refused: ") + control::to_string(pr);
+      return res;
+    }
+  }
 
   Plant plant(cfg.plant, desc);
   plant.reset(q_points.front());
@@ -177,6 +194,10 @@ ExperimentResult run(const std::vector<JointVec<double>>& q_points, const Experi
 }
 
 }  // namespace
+
+robot::Payload payload_from_mass(double mass_kg, const robot::Description& d) {
+  return robot::scaled_payload(d, mass_kg);
+}
 
 ExperimentResult run_experiment(const std::vector<JointVec<double>>& q_points,
                                 const ExperimentConfig& config) {

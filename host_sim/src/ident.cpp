@@ -288,6 +288,8 @@ Excitation optimise_excitation(const robot::Description& desc, const BaseParams&
 IdentData ident_data_from_log(const Log& log, const robot::Description& desc,
                               const RunOptions& opt) {
   IdentData d;
+  d.payload_known = true;  // the run's payload, as the controller was told it
+  d.payload = payload_from_mass(opt.payload_kg, desc);
   Normal rng(opt.noise_seed ^ opt.seed);
   // Holding, tracking and stopping rows: the rest before and after the motion is valid data
   // (gravity only) and gives the zero-phase filter its lead-in and run-out.
@@ -321,6 +323,7 @@ IdentData run_points(const std::vector<JointVec<double>>& points, const RunOptio
   cfg.scalar = Scalar::kDouble;
   cfg.plant.seed = opt.seed;
   cfg.plant.payload_kg = opt.payload_kg;
+  cfg.controller_payload = payload_from_mass(opt.payload_kg, cfg.controller_description);
   cfg.settle_s = 0.5;  // > ProcessOptions::trim_s: the trimmed filter edges fall on rest
   cfg.after_stop_s = 0.5;
   cfg.progress = opt.progress;
@@ -373,6 +376,8 @@ std::vector<double> central_second(const std::vector<double>& f, double dt) {
 
 Samples process(const IdentData& data, const ProcessOptions& opt, const robot::Description& desc) {
   Samples s;
+  s.payload_known = data.payload_known;
+  s.payload = data.payload;
   const std::size_t n = data.time_s.size();
   if (n < 8) {
     return s;
@@ -813,15 +818,26 @@ Identified identify(const BaseParams& bp, const robot::Description& desc, const 
   const Eigen::MatrixXd foo = full.bottomRightCorner(kNe, kNe);
   out.information = full.topLeftCorner(nb, nb) -
                     full.topRightCorner(nb, kNe) * foo.ldlt().solve(full.bottomLeftCorner(kNe, nb));
-  const robot::StdParams prior = robot::standard_parameters(desc);
-  out.pi = consistent_completion(bp, out.beta, prior);
-  out.unconstrained = check_consistency(out.pi);
-  out.consistent = consistent_fit(bp, out.beta, out.information, prior);
+  // The known payload out: its base parameters (the model is linear in link 6's parameters, so
+  // this is the same as subtracting Y·π_payload from every measured torque), then the arm's
+  // standard vector, completed towards the CAD arm. Unknown: the whole model, the CAD prior
+  // with the description's payload lumped in.
+  out.payload_known = s.payload_known;
+  out.payload = s.payload_known ? s.payload : robot::no_payload();
+  out.beta_payload = to_base(bp, robot::with_payload(robot::StdParams::Zero(), out.payload));
+  const Eigen::VectorXd beta_arm = out.beta_arm();
+  const robot::StdParams prior =
+      s.payload_known ? robot::arm_parameters(desc) : robot::standard_parameters(desc);
+  out.pi.payload = out.payload;
+  out.pi.payload_lumped = !s.payload_known;
+  out.pi.arm = consistent_completion(bp, beta_arm, prior);
+  out.unconstrained = check_consistency(out.pi.arm);
+  out.consistent = consistent_fit(bp, beta_arm, out.information, prior);
   if (opt.enforce_consistency && !out.unconstrained.all_ok) {
-    out.pi = out.consistent.pi;
+    out.pi.arm = out.consistent.pi;
     out.consistent_used = true;
   }
-  out.consistency = check_consistency(out.pi);
+  out.consistency = check_consistency(out.pi.arm);
   return out;
 }
 
@@ -849,6 +865,11 @@ TorqueCheck predict_torque(const robot::Description& desc, const robot::StdParam
         c.peak_measured_Nm(j) > 0.0 ? c.rms_error_Nm(j) / c.peak_measured_Nm(j) : 0.0;
   }
   return c;
+}
+
+TorqueCheck predict_torque(const robot::Description& desc, const robot::ModelParams& pi,
+                           const Samples& s, const JointVec<double>& offset_Nm) {
+  return predict_torque(desc, pi.model(), s, offset_Nm);
 }
 
 // --- tracking comparison

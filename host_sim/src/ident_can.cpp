@@ -24,13 +24,15 @@ IdentData run_points_over_can(const std::string& ifname,
   if (!port.open())
     return failed(can_open_error(ifname, port.last_errno()));
 
-  // As run_points: the nominal model, a double controller (the decoded angle is the encoder
-  // count exactly scaled), rest before and after the motion longer than the filter's trim.
+  // As run_points: the nominal arm told the run's payload, a double controller (the decoded angle
+  // is the encoder count exactly scaled), rest before and after the motion longer than the filter's
+  // trim.
   SessionConfig sc;
   sc.method = opt.method;
   sc.settle_s = 0.5;
   sc.after_stop_s = 0.5;
   sc.expect_torque_actual = true;
+  sc.payload = payload_from_mass(opt.payload_kg);  // the known payload the drive carries
   FirmwareSession<double> session(port, robot::nominal(), points, sc, points.front());
   if (!wait_for_drive(port, session, 60'000'000'000ull))
     return failed("no heartbeat from the drive (node 1) on " + ifname +

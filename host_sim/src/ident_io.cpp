@@ -14,6 +14,7 @@ namespace ffdrive::sim {
 namespace {
 
 constexpr Eigen::Index kNe = static_cast<Eigen::Index>(kNumJoints);
+constexpr const char* kPayloadLine = "# payload mass_kg com_m inertia_com_kgm2";
 
 std::string fmt(const char* f, double v) {
   char buf[64];
@@ -209,6 +210,13 @@ bool write_ident_data(const std::string& path, const IdentData& d, std::string* 
   std::FILE* f = std::fopen(path.c_str(), "w");
   if (f == nullptr)
     return set_error(error, "cannot open " + path + " for writing");
+  if (d.payload_known) {
+    // The run's payload, for identify to subtract (kPayloadLine and its ten numbers).
+    const Mat3<double>& i = d.payload.inertia_com_kgm2;
+    std::fprintf(f, "%s,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n",
+                 kPayloadLine, d.payload.mass_kg, d.payload.com_m.x(), d.payload.com_m.y(),
+                 d.payload.com_m.z(), i(0, 0), i(1, 1), i(2, 2), i(0, 1), i(0, 2), i(1, 2));
+  }
   std::fprintf(f, "time_s");
   for (int j = 1; j <= 6; ++j)
     std::fprintf(f, ",q%d_rad", j);
@@ -232,12 +240,34 @@ bool read_ident_data(const std::string& path, IdentData& out, std::string* error
   if (!f)
     return set_error(error, "cannot open data file " + path);
   std::string line;
-  if (!std::getline(f, line) || split(line, ',').size() != 13 ||
-      line.rfind("time_s,q1_rad", 0) != 0) {
-    return set_error(error, path + ":1: header must be time_s,q1_rad..q6_rad,tau1_Nm..tau6_Nm");
-  }
   IdentData d;
   int lineno = 1;
+  if (std::getline(f, line) && line.rfind(kPayloadLine, 0) == 0) {
+    // Optional first line: the payload mounted during the run.
+    const auto cells = split(line, ',');
+    double v[10];
+    if (cells.size() != 11 || cells[0] != kPayloadLine)
+      return set_error(error,
+                       path + ":1: the payload line needs " + std::string(kPayloadLine) +
+                           " and 10 numbers (mass_kg, com_m x y z, Ixx Iyy Izz Ixy Ixz Iyz)");
+    for (std::size_t c = 0; c < 10; ++c) {
+      if (!to_double(cells[c + 1], v[c]))
+        return set_error(error, path + ":1: '" + cells[c + 1] + "' is not a finite number");
+    }
+    d.payload.mass_kg = v[0];
+    d.payload.com_m = Vec3<double>(v[1], v[2], v[3]);
+    d.payload.inertia_com_kgm2 << v[4], v[7], v[8], v[7], v[5], v[9], v[8], v[9], v[6];
+    if (const robot::PayloadError pe = robot::validate_payload(d.payload);
+        pe != robot::PayloadError::kOk)
+      return set_error(error, path + ":1: " + robot::to_string(pe));
+    d.payload_known = true;
+    ++lineno;
+    std::getline(f, line);
+  }
+  if (split(line, ',').size() != 13 || line.rfind("time_s,q1_rad", 0) != 0) {
+    return set_error(error, path + ":" + std::to_string(lineno) +
+                                ": header must be time_s,q1_rad..q6_rad,tau1_Nm..tau6_Nm");
+  }
   while (std::getline(f, line)) {
     ++lineno;
     if (line.empty())
@@ -342,10 +372,14 @@ std::string base_params_markdown(const BaseParams& bp, const Identified& id,
   const auto names = combination_names(bp);
   const bool truth = beta_truth.size() == bp.num_base;
   const bool nominal = beta_nominal.size() == bp.num_base;
+  const bool arm = id.payload_known && id.beta_payload.size() == bp.num_base;
   std::string r =
       "| β | combination | identified | ±σ | truth | error vs "
-      "truth | nominal (CAD) |\n"
-      "|---|---|---|---|---|---|---|\n";
+      "truth | nominal (CAD) |" +
+      std::string(arm ? " arm (payload subtracted) |" : "") +
+      "\n"
+      "|---|---|---|---|---|---|---|" +
+      (arm ? "---|" : "") + "\n";
   for (int k = 0; k < bp.num_base; ++k) {
     const auto e = static_cast<Eigen::Index>(k);
     r += "| β" + std::to_string(k + 1) + " | " + names[static_cast<std::size_t>(k)] + " | " +
@@ -359,7 +393,10 @@ std::string base_params_markdown(const BaseParams& bp, const Identified& id,
     } else {
       r += "– | – | ";
     }
-    r += (nominal ? fmt("%.5g", beta_nominal(e)) : std::string("–")) + " |\n";
+    r += (nominal ? fmt("%.5g", beta_nominal(e)) : std::string("–")) + " |";
+    if (arm)
+      r += " " + fmt("%.5g", id.beta(e) - id.beta_payload(e)) + " |";
+    r += "\n";
   }
   return r;
 }
@@ -381,14 +418,27 @@ std::string identification_json(const BaseParams& bp, const Identified& id,
   s += "  \"physically_consistent\": " + std::string(id.consistency.all_ok ? "true" : "false") +
        ",\n";
   s += "  \"consistency\": \"" + id.consistency.summary + "\",\n";
+  // The payload subtracted (the run's load data, written beside the arm to the file).
+  const Mat3<double>& pin = id.payload.inertia_com_kgm2;
+  s += "  \"payload_known\": " + std::string(id.payload_known ? "true" : "false") + ",\n";
+  s += "  \"payload\": {\"mass_kg\": " + jnum(id.payload.mass_kg) + ", \"com_m\": [" +
+       jnum(id.payload.com_m.x()) + ", " + jnum(id.payload.com_m.y()) + ", " +
+       jnum(id.payload.com_m.z()) + "], \"inertia_com_kgm2\": [" + jnum(pin(0, 0)) + ", " +
+       jnum(pin(1, 1)) + ", " + jnum(pin(2, 2)) + ", " + jnum(pin(0, 1)) + ", " + jnum(pin(0, 2)) +
+       ", " + jnum(pin(1, 2)) + "]},\n";
   s += "  \"base_parameters\": [\n";
   for (int k = 0; k < bp.num_base; ++k) {
     const auto e = static_cast<Eigen::Index>(k);
     s += "    {\"name\": \"beta" + std::to_string(k + 1) + "\", \"combination\": \"" +
          names[static_cast<std::size_t>(k)] + "\", \"identified\": " + jnum(id.beta(e)) +
          ", \"std\": " + jnum(id.beta_std(e));
+    // "identified" and "consistent" measure the arm with the run's payload (as truth and
+    // nominal, to_base of whole descriptions); "identified_arm": the payload subtracted.
+    const bool arm = id.beta_payload.size() == bp.num_base;
+    if (arm)
+      s += ", \"identified_arm\": " + jnum(id.beta(e) - id.beta_payload(e));
     if (id.consistent.beta.size() == bp.num_base)
-      s += ", \"consistent\": " + jnum(id.consistent.beta(e));
+      s += ", \"consistent\": " + jnum(id.consistent.beta(e) + (arm ? id.beta_payload(e) : 0.0));
     if (beta_truth.size() == bp.num_base)
       s += ", \"truth\": " + jnum(beta_truth(e));
     if (beta_nominal.size() == bp.num_base)

@@ -7,6 +7,8 @@
 #include <cmath>
 #include <random>
 
+#include "ffdrive/robot/payload.hpp"
+
 namespace ffdrive::sim {
 
 namespace {
@@ -146,7 +148,9 @@ class DriveForces : public SimTK::Force::Custom::Implementation {
 robot::Description perturbed_description(const robot::Description& nominal,
                                          const PlantConfig& config) {
   robot::Description d = nominal;
-  d.payload_kg = config.payload_kg;
+  // The true payload: the nominal one's shape at config.payload_kg (inertia scaled with the
+  // mass, so 0 kg is no payload at all).
+  robot::set_payload(d, robot::scaled_payload(nominal, config.payload_kg));
   if (!config.perturb) {
     return d;
   }

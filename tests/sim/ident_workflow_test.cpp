@@ -1,9 +1,12 @@
 // The identification workflow end to end on the Simbody plant (docs/identification.md §7):
 // excitation -> lockstep data run -> processing -> WLS -> consistent parameter file, then on the
 // held-out gate path: torque prediction error per joint, and the tracking of `complete` with the
-// identified parameters against `complete` with the plant's true ones. The plant carries 1.5 kg
-// while the CAD model assumes the paper's 3 kg, so the nominal model is visibly wrong and the
-// test can tell an identification from a copy of the CAD values.
+// identified parameters against `complete` with the plant's true ones. The plant carries 1.5 kg,
+// a known payload: the data run's controller is told so, the identification subtracts it and
+// the file carries the arm alone plus the 1.5 kg as load data; the comparisons with the truth
+// are of the arm. The CAD controller is left at the paper's 3 kg (wrong load data), so the
+// nominal model is visibly wrong and the test can tell an identification from a copy of the
+// CAD values.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -65,9 +68,15 @@ TEST(IdentWorkflow, IdentifiedModelPredictsTheGatePathAndTracksLikeTheTruth) {
   pc.seed = kSeed;
   pc.payload_kg = kPayload_kg;
   const robot::Description truth = sim::perturbed_description(cad, pc);
+  ASSERT_TRUE(id.payload_known);
+  EXPECT_EQ(id.payload.mass_kg, kPayload_kg);
+  // The table: the whole as measured (arm + 1.5 kg) against the truth's whole, and the arm.
   const Eigen::VectorXd beta_true = sim::to_base(bp, robot::standard_parameters(truth));
   const Eigen::VectorXd beta_cad = sim::to_base(bp, robot::standard_parameters(cad));
   std::printf("%s", sim::base_params_markdown(bp, id, beta_true, beta_cad).c_str());
+  // Arm parts: the identified arm (payload subtracted) against the truth's arm.
+  const Eigen::VectorXd beta_true_arm = sim::to_base(bp, robot::arm_parameters(truth));
+  const Eigen::VectorXd beta_arm = id.beta_arm();
   int large = 0;
   for (Eigen::Index k = 0; k < id.beta.size(); ++k) {
     // Parameters carrying real torque (|beta| >= 0.1 in SI units: the mass and inertia groups
@@ -75,10 +84,10 @@ TEST(IdentWorkflow, IdentifiedModelPredictsTheGatePathAndTracksLikeTheTruth) {
     // excesses FS are left out: the plant's friction shape (exp/tanh) is not the firmware's
     // (rational/algebraic), so FS absorbs the shape difference (docs/identification.md).
     const int col = bp.base_columns[static_cast<std::size_t>(k)];
-    if (std::abs(beta_true(k)) >= 0.1 && col % robot::kParamsPerJoint != robot::kFS) {
+    if (std::abs(beta_true_arm(k)) >= 0.1 && col % robot::kParamsPerJoint != robot::kFS) {
       ++large;
-      EXPECT_LT(std::abs(id.beta(k) - beta_true(k)), 0.15 * std::abs(beta_true(k)))
-          << "beta" << k + 1;
+      EXPECT_LT(std::abs(beta_arm(k) - beta_true_arm(k)), 0.15 * std::abs(beta_true_arm(k)))
+          << "beta" << k + 1 << " (arm)";
     }
   }
   EXPECT_GE(large, 15);
@@ -91,6 +100,10 @@ TEST(IdentWorkflow, IdentifiedModelPredictsTheGatePathAndTracksLikeTheTruth) {
   params::ParamSet loaded;
   ASSERT_EQ(params::parse_param_file(buf, sizeof buf, params::identity_of(cad), loaded),
             params::ParamError::kOk);
+  // The arm alone (link 6 without the 1.5 kg) and the payload beside it.
+  EXPECT_FALSE(loaded.payload_lumped);
+  EXPECT_EQ(loaded.payload.mass_kg, kPayload_kg);
+  EXPECT_LT(loaded.arm_params()(5 * robot::kParamsPerJoint + robot::kM), 1.0);
   const robot::StdParams pi_id = loaded.std_params();
 
   // Held-out gate path, measured like the excitation (other noise), 20 Hz filter (docs).
@@ -115,25 +128,29 @@ TEST(IdentWorkflow, IdentifiedModelPredictsTheGatePathAndTracksLikeTheTruth) {
     EXPECT_LE(c.rel_rms_error(j), lim(j)) << "J" << j + 1;
   }
 
-  // Tracking: share of the improvement over gravity that complete with the truth reaches.
+  // Tracking: share of the improvement over gravity that complete with the truth reaches. The
+  // nominal runs (gravity, complete with CAD) keep the default load data, the paper's 3 kg.
   sim::ExperimentConfig cfg;
   cfg.plant = pc;
-  auto run = [&](control::Method m, const robot::StdParams* pi) {
+  auto run = [&](control::Method m, const robot::ModelParams* model) {
     sim::ExperimentConfig c2 = cfg;
     c2.method = m;
-    if (pi != nullptr) {
-      c2.use_model_params = true;
-      c2.model_params = *pi;
+    if (model != nullptr) {
+      c2.use_arm_params = true;
+      c2.arm_params = model->arm;
+      c2.controller_payload = model->payload;
     }
     const sim::ExperimentResult r = sim::run_experiment(gate, c2);
     EXPECT_TRUE(r.completed) << r.message;
     return sim::compute_metrics(r.log);
   };
-  const robot::StdParams pi_true = robot::standard_parameters(truth);
+  const robot::ModelParams model_id = loaded.model_params();
+  const robot::ModelParams model_true{robot::arm_parameters(truth), robot::payload_of(truth),
+                                      false};
   const sim::MethodMetrics g = run(control::Method::kGravity, nullptr);
   const sim::MethodMetrics cn = run(control::Method::kComplete, nullptr);
-  const sim::MethodMetrics ci = run(control::Method::kComplete, &pi_id);
-  const sim::MethodMetrics ct = run(control::Method::kComplete, &pi_true);
+  const sim::MethodMetrics ci = run(control::Method::kComplete, &model_id);
+  const sim::MethodMetrics ct = run(control::Method::kComplete, &model_true);
   std::printf("%s", sim::model_comparison_markdown(
                         g, {{"nominal (CAD)", cn}, {"identified", ci}, {"plant truth", ct}})
                         .c_str());

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <memory>
 #include <random>
 #include <string>
@@ -455,6 +456,109 @@ TEST(CanSession, ClientCommandsGetTheirReplies) {
   EXPECT_EQ(r.state, static_cast<std::uint8_t>(State::kDisabled));
 }
 
+// Set payload over the bus (0x610 code 0x08, FD 48): every refusal answered in the reply's
+// result with the token echoed, the state kept; accepted, the controller carries it from the
+// next tick.
+TEST(CanSession, SetPayloadIsAnsweredWithItsResult) {
+  sim::SessionConfig sc;
+  sc.auto_enable = false;
+  StillRig rig(sc);
+  for (int i = 0; i < 5; ++i)
+    rig.tick();
+  rig.drain_client();
+  auto send = [&](const can::Command& c) {
+    can::Frame f;
+    EXPECT_EQ(can::encode(c, f), can::Reject::kNone);
+    rig.client->send(frame(f));
+  };
+  auto payload_cmd = [](std::uint8_t token, const robot::Payload& p) {
+    can::Command c{can::CommandCode::kSetPayload, token, 0, {}};
+    EXPECT_EQ(can::payload_to_wire(p, c.payload), can::Reject::kNone);
+    return c;
+  };
+  // The replies of this tick, by token.
+  auto replies = [&]() {
+    rig.tick();
+    std::map<int, can::Reply> by_token;
+    hal::CanFrame h;
+    can::Reply r;
+    while (rig.client->receive(h) == hal::CanStatus::kOk) {
+      if (h.id == can::kFwReplyId && can::decode(sim::from_hal(h), r) == can::Reject::kNone)
+        by_token[r.token] = r;
+    }
+    return by_token;
+  };
+  const robot::Payload nominal = robot::payload_of(robot::nominal());
+  auto result = [](control::Refusal r) { return static_cast<std::uint8_t>(r); };
+
+  // Disabled: accepted; a second one in the same tick waits for the first to land.
+  send(payload_cmd(1, robot::scaled_payload(robot::nominal(), 1.5)));
+  send(payload_cmd(2, nominal));
+  auto r = replies();
+  ASSERT_EQ(r.count(1), 1u);
+  EXPECT_EQ(r[1].code, static_cast<std::uint8_t>(can::CommandCode::kSetPayload));
+  EXPECT_EQ(r[1].result, can::kResultAccepted);
+  EXPECT_EQ(r[1].state, static_cast<std::uint8_t>(State::kDisabled));
+  EXPECT_EQ(r[2].result, result(control::Refusal::kPayloadPending));
+  EXPECT_EQ(rig.fw->controller().payload().mass_kg, 1.5);
+
+  // Every payload rule, one reply each.
+  robot::Payload heavy = nominal, far = nominal, indefinite = nominal, flat = nominal,
+                 massless = nominal;
+  heavy.mass_kg = 12.0;
+  far.com_m = Vec3<double>(0.0, 0.25, 0.2);
+  indefinite.inertia_com_kgm2(0, 0) = -1e-4;
+  flat.inertia_com_kgm2(2, 2) = 0.0070;
+  massless.mass_kg = 0.0;
+  send(payload_cmd(10, heavy));
+  send(payload_cmd(11, far));
+  send(payload_cmd(12, indefinite));
+  send(payload_cmd(13, flat));
+  send(payload_cmd(14, massless));
+  r = replies();
+  EXPECT_EQ(r[10].result, result(control::Refusal::kPayloadMass));
+  EXPECT_EQ(r[11].result, result(control::Refusal::kPayloadCom));
+  EXPECT_EQ(r[12].result, result(control::Refusal::kPayloadInertia));
+  EXPECT_EQ(r[13].result, result(control::Refusal::kPayloadTriangle));
+  EXPECT_EQ(r[14].result, result(control::Refusal::kPayloadInertiaWithoutMass));
+  for (int t = 10; t <= 14; ++t) {
+    EXPECT_EQ(r[t].token, t);
+    EXPECT_EQ(r[t].state, static_cast<std::uint8_t>(State::kDisabled));
+  }
+  EXPECT_EQ(rig.fw->controller().payload().mass_kg, 1.5);
+
+  // Tracking: the state forbids it (start and set payload in the same tick, in that order).
+  send(can::Command{can::CommandCode::kEnable, 20, 0});
+  r = replies();
+  ASSERT_EQ(r[20].result, can::kResultAccepted);
+  send(can::Command{can::CommandCode::kStart, 21, 0});
+  send(payload_cmd(22, nominal));
+  r = replies();
+  ASSERT_EQ(r[21].result, can::kResultAccepted);
+  EXPECT_EQ(r[22].result, result(control::Refusal::kWrongState));
+  EXPECT_EQ(r[22].state, static_cast<std::uint8_t>(State::kTracking));
+  for (int i = 0; i < 5; ++i)
+    rig.tick();
+  ASSERT_EQ(rig.fw->controller().state(), State::kHolding);
+  // Holding: accepted, in force from the next tick.
+  send(payload_cmd(23, nominal));
+  r = replies();
+  EXPECT_EQ(r[23].result, can::kResultAccepted);
+  EXPECT_EQ(r[23].state, static_cast<std::uint8_t>(State::kHolding));
+  EXPECT_EQ(rig.fw->controller().payload().mass_kg, 3.0);
+  EXPECT_EQ(rig.fw->controller().status().payload_changes, 3u);  // boot (3 kg), 1.5 kg, 3 kg
+  // A malformed one (reserved byte set) gets no reply, only the EMCY of a refused frame.
+  can::Frame f;
+  ASSERT_EQ(can::encode(payload_cmd(24, nominal), f), can::Reject::kNone);
+  f.data[3] = 1;
+  rig.client->send(frame(f));
+  r = replies();
+  EXPECT_EQ(r.count(24), 0u);
+  EXPECT_EQ(
+      rig.fw->stats().rejects.by_reason[static_cast<std::size_t>(can::Reject::kReservedNonZero)],
+      1u);
+}
+
 namespace {
 
 // The drive node alone on a bus, played by a master port: SYNCs and commands by hand, the
@@ -793,6 +897,33 @@ TEST(CanExperiment, MatchesTheDirectRunWithinTheWireResolution) {
   EXPECT_GT(max_err, 1e-4);  // the arm does lag the reference...
   EXPECT_LT(max_dq, 1e-5);   // ...and the two paths agree far below that
   EXPECT_EQ(bus.final_status.faults, 0u);
+}
+
+// Over the bus too the controller gets its own payload, apart from the plant's: the empty arm
+// told 0 kg runs as in-process; told 3 kg, its gravity feedforward carries the 3 kg.
+TEST(CanExperiment, CarriesTheControllersPayloadApartFromThePlants) {
+  sim::ExperimentConfig cfg;
+  cfg.settle_s = 0.05;
+  cfg.after_stop_s = 0.05;
+  cfg.plant.payload_kg = 0.0;
+  cfg.controller_payload = sim::payload_from_mass(0.0);
+  const auto pts = move(80);
+  const sim::ExperimentResult direct = sim::run_experiment(pts, cfg);
+  const sim::ExperimentResult bus = sim::run_experiment_over_bus(pts, cfg);
+  ASSERT_TRUE(direct.completed) << direct.message;
+  ASSERT_TRUE(bus.completed) << bus.message;
+  ASSERT_EQ(bus.log.size(), direct.log.size());
+  double max_dq = 0.0;
+  for (std::size_t i = 0; i < bus.log.size(); ++i)
+    max_dq =
+        std::max(max_dq, (bus.log[i].q_meas_rad - direct.log[i].q_meas_rad).cwiseAbs().maxCoeff());
+  EXPECT_LT(max_dq, 1e-5);
+  sim::ExperimentConfig told3 = cfg;
+  told3.controller_payload = sim::payload_from_mass(3.0);
+  const sim::ExperimentResult heavy = sim::run_experiment_over_bus(pts, told3);
+  ASSERT_TRUE(heavy.completed) << heavy.message;
+  const std::size_t k = 20;  // holding, before the motion
+  EXPECT_GT(std::abs(heavy.log[k].tau_gravity_Nm(1) - bus.log[k].tau_gravity_Nm(1)), 1.0);
 }
 
 TEST(CanExperiment, RefusesIdentifiedParameters) {

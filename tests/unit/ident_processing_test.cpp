@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <random>
+#include <string>
 
 #include "ffdrive/sim/ident.hpp"
 #include "ffdrive/sim/ident_io.hpp"
@@ -162,12 +163,116 @@ TEST(IdentLeastSquares, RecoversKnownBaseParametersFromSyntheticTorque) {
   EXPECT_LT(id.residual_rms_Nm.maxCoeff(), 0.03);  // the 0.02 N·m noise, nothing else
   // The file's standard vector reproduces the identified (or the consistent) beta.
   EXPECT_TRUE(id.consistency.all_ok) << id.consistency.summary;
-  const Eigen::VectorXd beta_pi = sim::to_base(bp(), id.pi);
+  EXPECT_FALSE(id.payload_known);  // no payload given: the whole model, lumped
+  EXPECT_TRUE(id.pi.payload_lumped);
+  const Eigen::VectorXd beta_pi = sim::to_base(bp(), id.pi.model());
   const Eigen::VectorXd& target = id.consistent_used ? id.consistent.beta : id.beta;
   EXPECT_LT((beta_pi - target).cwiseAbs().maxCoeff(), 1e-9);
   const sim::TorqueCheck c = sim::predict_torque(d, id.pi, s, id.offset_Nm);
   for (Eigen::Index j = 0; j < 6; ++j)
     EXPECT_LT(c.rel_rms_error(j), 0.02) << j;
+}
+
+// A known payload is subtracted: the same synthetic run of the arm carrying 3 kg, identified
+// with the payload known, gives the ARM's base parameters (within 5 sigma of the truth's arm),
+// a physical arm with a light link 6, and the payload as the file's load data.
+TEST(IdentLeastSquares, KnownPayloadIsSubtractedAndTheArmRecovered) {
+  const robot::Description& d = robot::nominal();
+  sim::PlantConfig pc;
+  pc.seed = 4;
+  pc.payload_kg = 3.0;
+  const robot::Description truth = sim::perturbed_description(d, pc);
+  const robot::Payload payload = robot::payload_of(truth);
+  ASSERT_EQ(payload.mass_kg, 3.0);
+  const robot::StdParams arm_true = robot::arm_parameters(truth);
+  const robot::RneaModel<double> model =
+      robot::make_rnea_model<double>(d, robot::with_payload(arm_true, payload));
+  robot::RneaData<double> data;
+  sim::Samples s;
+  s.payload_known = true;
+  s.payload = payload;
+  std::mt19937_64 gen(6);
+  std::normal_distribution<double> noise(0.0, 0.02);
+  const sim::Excitation& e = small_excitation();
+  JointVec<double> q, qd, qdd;
+  for (int i = 0; i < 700; ++i) {
+    e.eval(0.02 * i, q, qd, qdd);
+    JointVec<double> tau = robot::inverse_dynamics(model, data, q, qd, qdd);
+    for (Eigen::Index j = 0; j < 6; ++j)
+      tau(j) += noise(gen);
+    s.time_s.push_back(0.02 * i);
+    s.q.push_back(q);
+    s.qd.push_back(qd);
+    s.qdd.push_back(qdd);
+    s.q_motor.push_back(q);
+    s.qd_motor.push_back(qd);
+    s.qdd_motor.push_back(qdd);
+    s.tau.push_back(tau);
+  }
+  const sim::Identified id = sim::identify(bp(), d, s);
+  ASSERT_TRUE(id.payload_known);
+  // What was measured is the whole (arm + 3 kg); the arm is that minus the payload, exactly.
+  const Eigen::VectorXd beta_arm_true = sim::to_base(bp(), arm_true);
+  const Eigen::VectorXd beta_whole_true = sim::to_base(bp(), robot::standard_parameters(truth));
+  EXPECT_LT((id.beta_payload - (beta_whole_true - beta_arm_true)).cwiseAbs().maxCoeff(), 1e-12);
+  int outside = 0, outside_whole = 0;
+  for (Eigen::Index k = 0; k < id.beta.size(); ++k) {
+    outside += std::abs(id.beta_arm()(k) - beta_arm_true(k)) > 5.0 * id.beta_std(k) + 1e-9;
+    outside_whole += std::abs(id.beta(k) - beta_whole_true(k)) > 5.0 * id.beta_std(k) + 1e-9;
+  }
+  EXPECT_EQ(outside, 0);
+  EXPECT_EQ(outside_whole, 0);
+  // The file's parameters: a physical arm whose base parameters are the arm's, and the payload.
+  EXPECT_FALSE(id.pi.payload_lumped);
+  EXPECT_EQ(id.pi.payload.mass_kg, 3.0);
+  EXPECT_TRUE(id.consistency.all_ok) << id.consistency.summary;
+  const double m6 = id.pi.arm(5 * robot::kParamsPerJoint + robot::kM);
+  EXPECT_GT(m6, 0.0);
+  EXPECT_LT(m6, 1.0);  // the flange alone (0.2 kg nominal), not the 3.2 kg of the whole
+  const Eigen::VectorXd& target = id.consistent_used ? id.consistent.beta : id.beta_arm();
+  EXPECT_LT((sim::to_base(bp(), id.pi.arm) - target).cwiseAbs().maxCoeff(), 1e-9);
+  // The model it gives (arm + payload) predicts the measured torque.
+  const sim::TorqueCheck c = sim::predict_torque(d, id.pi, s, id.offset_Nm);
+  for (Eigen::Index j = 0; j < 6; ++j)
+    EXPECT_LT(c.rel_rms_error(j), 0.02) << j;
+}
+
+// The data file carries the run's payload; identify reads it back from there.
+TEST(IdentData, FileCarriesTheRunsPayload) {
+  const std::string dir = (std::filesystem::temp_directory_path() / "ffdrive_data_test").string();
+  std::filesystem::create_directories(dir);
+  sim::IdentData d;
+  d.payload_known = true;
+  d.payload = robot::scaled_payload(robot::nominal(), 1.5);
+  d.payload.inertia_com_kgm2(0, 1) = d.payload.inertia_com_kgm2(1, 0) = 1e-4;
+  for (int i = 0; i < 200; ++i) {
+    d.time_s.push_back(1e-3 * i);
+    d.q_rad.push_back(JointVec<double>::Constant(0.001 * i));
+    d.tau_Nm.push_back(JointVec<double>::Constant(-0.5 * i));
+  }
+  std::string err;
+  ASSERT_TRUE(sim::write_ident_data(dir + "/d.csv", d, &err)) << err;
+  sim::IdentData r;
+  ASSERT_TRUE(sim::read_ident_data(dir + "/d.csv", r, &err)) << err;
+  EXPECT_TRUE(r.payload_known);
+  EXPECT_EQ(r.payload.mass_kg, 1.5);
+  EXPECT_EQ(r.payload.com_m, d.payload.com_m);
+  EXPECT_EQ(r.payload.inertia_com_kgm2, d.payload.inertia_com_kgm2);
+  EXPECT_EQ(r.time_s.size(), 200u);
+  // Without the line (an older file): unknown, nothing subtracted later.
+  d.payload_known = false;
+  ASSERT_TRUE(sim::write_ident_data(dir + "/old.csv", d, &err)) << err;
+  ASSERT_TRUE(sim::read_ident_data(dir + "/old.csv", r, &err)) << err;
+  EXPECT_FALSE(r.payload_known);
+  // A payload line that breaks a rule is refused with the file and line.
+  sim::write_text(dir + "/bad.csv",
+                  "# payload mass_kg com_m inertia_com_kgm2,12,0,0,0.085,0,0,0,0,0,0\n"
+                  "time_s,q1_rad,q2_rad,q3_rad,q4_rad,q5_rad,q6_rad,tau1_Nm,tau2_Nm,tau3_Nm,"
+                  "tau4_Nm,tau5_Nm,tau6_Nm\n",
+                  &err);
+  EXPECT_FALSE(sim::read_ident_data(dir + "/bad.csv", r, &err));
+  EXPECT_NE(err.find("bad.csv:1: payload mass"), std::string::npos) << err;
+  std::filesystem::remove_all(dir);
 }
 
 TEST(IdentConsistency, FlagsNonPhysicalSetsAndTheFitRepairsThem) {

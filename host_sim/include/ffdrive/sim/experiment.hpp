@@ -8,6 +8,7 @@
 
 #include "ffdrive/control/config.hpp"
 #include "ffdrive/robot/description.hpp"
+#include "ffdrive/robot/payload.hpp"
 #include "ffdrive/robot/rnea.hpp"
 #include "ffdrive/sim/log.hpp"
 #include "ffdrive/sim/plant.hpp"
@@ -16,12 +17,27 @@ namespace ffdrive::sim {
 
 enum class Scalar : std::uint8_t { kDouble, kFloat };
 
+// The nominal payload's shape (robot::scaled_payload) at another mass: what a program builds
+// from a --payload-kg style option, for the controller as the plant uses it for its truth.
+robot::Payload payload_from_mass(double mass_kg, const robot::Description& d = robot::nominal());
+
 struct ExperimentConfig {
   control::Method method = control::Method::kComplete;
   Scalar scalar = Scalar::kFloat;  // the M4F firmware's variant by default
+  // The plant, with its own TRUE payload (plant.payload_kg, the nominal shape at that mass).
   PlantConfig plant;
-  // The controller's dynamics model (nominal, or identified standard parameters).
+  // The controller's kinematics, drives and arm (its gains are placed on this description).
   robot::Description controller_description = robot::nominal();
+  // The controller's payload (load data): added on link 6 to its arm parameters, told at boot.
+  // Separate from the plant's: equal in a normal run, different in a mismatch study.
+  robot::Payload controller_payload = robot::payload_of(robot::nominal());
+  // The controller's ARM parameters without the payload (params::ParamSet::arm_params(),
+  // robot::arm_parameters()); otherwise controller_description's arm.
+  bool use_arm_params = false;
+  robot::StdParams arm_params = robot::StdParams::Zero();
+  // A whole model with a payload lumped in (params::ParamSet::std_params(),
+  // robot::standard_parameters()): the controller runs on it as it is, without load data, and
+  // controller_payload is NOT applied. Takes precedence over use_arm_params.
   bool use_model_params = false;
   robot::StdParams model_params = robot::StdParams::Zero();
   double settle_s = 0.3;      // hold at the first point before the start

@@ -10,8 +10,9 @@
 //   Samples     process(data, proc_opt)                 zero-phase low-pass (forward-backward),
 //               central differences, decimation
 //   Identified  identify(bp, desc, samples, opt)        OLS, then WLS (per-joint weights 1/σ_j)
-//               for the base parameters + one torque offset per joint; physical-consistency
-//               check of a standard-parameter set that reproduces beta
+//               for the base parameters + one torque offset per joint; the run's known payload
+//               subtracted (linear in the parameters); physical-consistency check of the arm's
+//               standard-parameter set that reproduces the arm's beta
 //   TorqueCheck predict_torque(model, samples)          relative RMS torque error per joint
 //
 // Angles in rad; torques on the joint side in N·m (motor torque × gear ratio).
@@ -24,6 +25,7 @@
 
 #include "ffdrive/control/config.hpp"
 #include "ffdrive/robot/description.hpp"
+#include "ffdrive/robot/payload.hpp"
 #include "ffdrive/robot/rnea.hpp"
 #include "ffdrive/sim/base_params.hpp"
 #include "ffdrive/sim/log.hpp"
@@ -84,6 +86,9 @@ Excitation optimise_excitation(const robot::Description& desc, const BaseParams&
 
 struct RunOptions {
   std::uint64_t seed = 1;  // plant perturbation and sensor noise (same meaning as ffdrive-sim)
+  // The payload the run is made with (the nominal shape at this mass, sim::payload_from_mass):
+  // mounted on the plant AND told to the controller — an integrator identifies with a known
+  // payload — and recorded in the data, so that identify() can subtract it.
   double payload_kg = 3.0;
   control::Method method = control::Method::kComplete;  // nominal (CAD) model tracks
   // The plant's current loop reports its exact output; a real drive measures current with
@@ -95,6 +100,9 @@ struct RunOptions {
 
 // One row per 1 ms tick while the controller tracks: what the drive measures.
 struct IdentData {
+  // The payload mounted during the run, when known (the data file's "# payload" line).
+  bool payload_known = false;
+  robot::Payload payload;
   std::vector<double> time_s;
   std::vector<JointVec<double>> q_rad;   // decoded from the motor encoders (joint units)
   std::vector<JointVec<double>> tau_Nm;  // measured motor torque × gear ratio (+ noise)
@@ -142,6 +150,8 @@ struct ProcessOptions {
 // One processed sample per row: link-side q (rigid-body part) and rotor-side theta (armature,
 // friction), both in joint units; the two are equal without deflection compensation.
 struct Samples {
+  bool payload_known = false;  // from IdentData
+  robot::Payload payload;
   double sample_period_s = 0.0;
   std::vector<double> time_s;
   std::vector<JointVec<double>> q, qd, qdd;                    // link (estimated)
@@ -208,10 +218,21 @@ struct IdentifyOptions {
   bool enforce_consistency = true;
 };
 
+// What the data measure is the arm WITH the run's payload: beta and beta_ols are the base
+// parameters of that whole (comparable with to_base(standard_parameters(description with the
+// run's payload))). A known payload (Samples::payload_known) is then subtracted — exactly, the
+// model is linear in link 6's parameters: beta_arm() = beta − beta_payload — and everything
+// about the standard vector (pi.arm, consistency, unconstrained, consistent) is of the ARM alone,
+// completed towards the CAD arm (robot::arm_parameters). Without a known payload nothing is
+// subtracted and pi is the whole model, flagged payload_lumped.
 struct Identified {
-  Eigen::VectorXd beta;      // base parameters
+  Eigen::VectorXd beta;      // base parameters, measured: arm + the run's payload
   Eigen::VectorXd beta_ols;  // first (ordinary) step
-  Eigen::VectorXd beta_std;  // standard deviation of each
+  Eigen::VectorXd beta_std;  // standard deviation of each (the same for the arm's)
+  bool payload_known = false;
+  robot::Payload payload;        // subtracted (the run's), none when unknown
+  Eigen::VectorXd beta_payload;  // to_base of the payload alone on link 6 (zero when unknown)
+  Eigen::VectorXd beta_arm() const { return beta - beta_payload; }
   JointVec<double> offset_Nm = JointVec<double>::Zero();
   JointVec<double> offset_std_Nm = JointVec<double>::Zero();
   JointVec<double> residual_rms_Nm = JointVec<double>::Zero();  // per joint, after WLS
@@ -219,12 +240,13 @@ struct Identified {
   int rows = 0;
   double condition_number = 0.0;  // of the column-scaled weighted observation matrix
   Eigen::MatrixXd information;    // of beta (offsets eliminated), inverse covariance
-  // Standard parameters for the firmware: the completion of beta nearest the CAD values when
-  // that is physical, else the consistent fit (see consistent_used).
-  robot::StdParams pi = robot::StdParams::Zero();
-  Consistency consistency;    // of pi
-  Consistency unconstrained;  // of the completion of beta itself
-  ConsistentFit consistent;   // the consistent fit (always computed)
+  // Standard parameters for the firmware: the arm — the completion of beta_arm() nearest the CAD
+  // arm when that is physical, else the consistent fit (see consistent_used) — and the payload
+  // as load data (params::ParamSet::from(id, pi, flags) writes both).
+  robot::ModelParams pi;
+  Consistency consistency;    // of pi.arm
+  Consistency unconstrained;  // of the completion of beta_arm() itself
+  ConsistentFit consistent;   // the consistent fit of the arm (always computed; beta: the arm's)
   bool consistent_used = false;
 };
 
@@ -241,6 +263,9 @@ struct TorqueCheck {
 
 // Predicted torque Y(q, qd, qdd)·pi (+ offsets) against the measured one, per joint.
 TorqueCheck predict_torque(const robot::Description& desc, const robot::StdParams& pi,
+                           const Samples& s, const JointVec<double>& offset_Nm);
+// The same with the arm and its payload (pi.model()).
+TorqueCheck predict_torque(const robot::Description& desc, const robot::ModelParams& pi,
                            const Samples& s, const JointVec<double>& offset_Nm);
 
 // --- tracking comparison of controller models (docs/identification.md §7) ---------------------

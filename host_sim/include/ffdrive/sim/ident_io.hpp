@@ -18,11 +18,14 @@ namespace ffdrive::sim {
 bool write_excitation(const std::string& path, const Excitation& e, std::string* error);
 bool read_excitation(const std::string& path, Excitation& e, std::string* error);
 
-// Data log CSV: time_s,q1_rad..q6_rad,tau1_Nm..tau6_Nm (joint side), one row per tick.
+// Data log CSV: time_s,q1_rad..q6_rad,tau1_Nm..tau6_Nm (joint side), one row per tick; when
+// the run's payload is known, a first line "# payload mass_kg com_m inertia_com_kgm2,m,cx,cy,
+// cz,Ixx,Iyy,Izz,Ixy,Ixz,Iyz" before the header (read back into IdentData::payload, validated).
 bool write_ident_data(const std::string& path, const IdentData& d, std::string* error);
 bool read_ident_data(const std::string& path, IdentData& d, std::string* error);
 
-// Reads at most kFileSize + 1 bytes and hands them to params::parse_param_file. On any failure
+// Reads at most kFileSize + 1 bytes (format 2, or a shorter format-1 file) and hands them to
+// params::parse_param_file. On any failure
 // `out` is untouched and *message says which file and why ("params.ffp: parameter file corrupt:
 // CRC-32 does not match its contents"). *code gets the parser's code (kNullBuffer when the
 // file could not be read).

@@ -49,7 +49,7 @@ struct BaseMount {
 
 struct PlantConfig {
   std::uint64_t seed = 1;   // parameter perturbation and sensor noise
-  double payload_kg = 3.0;  // true payload at the tool (nominal COM and inertia shape)
+  double payload_kg = 3.0;  // true payload at the tool (nominal COM, inertia ∝ mass)
   bool perturb = true;      // false: the true parameters equal the nominal ones
   Tolerances tolerances;
   BaseMount base;
