@@ -39,6 +39,48 @@ const MethodMetrics* find(const ReportInput& in, const char* name) {
   return nullptr;
 }
 
+// The two payloads of a run: the plant's true one and the one the controller is told.
+struct Payloads {
+  bool known = false;  // both descriptions given
+  robot::Payload plant, controller;
+  bool differ = false;
+};
+
+Payloads payloads(const ReportInput& in) {
+  Payloads p;
+  if (in.plant == nullptr || in.controller == nullptr)
+    return p;
+  p.known = true;
+  p.plant = robot::payload_of(*in.plant);
+  p.controller =
+      in.controller_payload != nullptr ? *in.controller_payload : robot::payload_of(*in.controller);
+  p.differ =
+      std::abs(p.plant.mass_kg - p.controller.mass_kg) > 1e-9 ||
+      (p.plant.com_m - p.controller.com_m).norm() > 1e-9 ||
+      (p.plant.inertia_com_kgm2 - p.controller.inertia_com_kgm2).cwiseAbs().maxCoeff() > 1e-12;
+  return p;
+}
+
+std::string payload_text(const robot::Payload& p) {
+  return fmt("%.3g kg", p.mass_kg) +
+         (p.mass_kg > 0.0 ? fmt(" at %.1f mm from the flange", 1e3 * p.com_m.norm()) : "");
+}
+
+// The report's opening lines: which payload the controller is told and which the plant carries.
+void section_payload(std::string& r, const ReportInput& in) {
+  const Payloads p = payloads(in);
+  if (!p.known)
+    return;
+  if (p.differ) {
+    r += "**Payload mismatch: the controller is told " + payload_text(p.controller) +
+         ", the plant carries " + payload_text(p.plant) +
+         ".** Every model-based term (G, and for `complete` also M q̈ + C q̇) is computed for "
+         "the wrong load; read the comparisons below as a mismatch study.\n\n";
+  } else {
+    r += "Payload: controller and plant both " + payload_text(p.plant) + ".\n\n";
+  }
+}
+
 double rel_change(double to, double from) {
   return (std::isfinite(to) && std::isfinite(from) && from != 0.0)
              ? to / from - 1.0
@@ -263,21 +305,40 @@ void section_why(std::string& r, const ReportInput& in, const std::vector<Check>
                                          "later in the window is larger.\n")
                            : std::string(" after it.\n"));
     }
-    // Joints failing the 40 % check, with their saturation.
+    // Joints failing the 40 % check, with their saturation: saturation is named as a cause
+    // only for joints that did saturate.
     std::string fails;
+    bool any_saturated = false;
+    bool any_unsaturated = false;
     for (std::size_t j = 0; j < 3; ++j) {
       const double ratio = co->max_abs_error_rad[j] / gr->max_abs_error_rad[j];
       if (!(ratio <= 0.40)) {
+        const std::size_t sat_j =
+            co->saturated_ticks_per_joint[j] + gr->saturated_ticks_per_joint[j];
+        (sat_j > 0 ? any_saturated : any_unsaturated) = true;
         fails += fmt("%sJ%zu at %s (saturated %zu ticks under `complete`, %zu under `gravity`)",
                      fails.empty() ? "" : "; ", j + 1, num(100.0 * ratio, "%.0f %%").c_str(),
                      co->saturated_ticks_per_joint[j], gr->saturated_ticks_per_joint[j]);
       }
     }
     if (!fails.empty()) {
-      r += "- The 40 % error target is missed on " + fails +
-           ". *(possible)* Where the joint saturates the feedforward is cut off exactly when it "
-           "matters; elsewhere the feedforward's model error (tolerances below, rigid model of an "
-           "elastic arm) bounds what it can remove.\n";
+      r += "- The 40 % error target is missed on " + fails + ".";
+      const Payloads p = payloads(in);
+      if (p.differ) {
+        r += " The controller's payload (" + payload_text(p.controller) + ") is not the plant's (" +
+             payload_text(p.plant) +
+             "): its feedforward pushes the arm with the wrong load's gravity and inertia, an "
+             "error `gravity` makes in G alone and `complete` also in every acceleration.";
+      }
+      if (any_saturated) {
+        r += " *(possible)* Where a joint saturates the feedforward is cut off exactly when it "
+             "matters.";
+      }
+      r += any_unsaturated ? (any_saturated ? " On the joints that did not saturate, the "
+                                            : " None of these joints saturated: the ")
+                           : " Elsewhere the ";
+      r += "feedforward's model error (tolerances below, rigid model of an elastic arm" +
+           std::string(p.differ ? ", the payload" : "") + ") bounds what it can remove.\n";
     }
     const double base_change = rel_change(co->base_vibration.max, gr->base_vibration.max);
     if (std::isfinite(base_change) && base_change > -0.5) {
@@ -373,7 +434,12 @@ void section_params(std::string& r, const ReportInput& in) {
              100.0 * (lp.mass_kg / lc.mass_kg - 1.0), 1e3 * (lp.com_m - lc.com_m).norm(),
              lp.inertia_com_kgm2.trace() / lc.inertia_com_kgm2.trace());
   }
-  r += fmt("\nPayload: plant %.2f kg, controller %.2f kg.\n\n", p.payload_kg, c.payload_kg);
+  const double controller_kg =
+      in.controller_payload != nullptr ? in.controller_payload->mass_kg : c.payload_kg;
+  r +=
+      fmt("\nPayload: plant %.2f kg, controller %.2f kg (load data, beside the arm's "
+          "parameters).\n\n",
+          p.payload_kg, controller_kg);
   r += "| joint | N | rotor J_m plant / ctrl (kg·m²) | Coulomb (N·m) | viscous (N·m·s/rad) | "
        "Stribeck (N·m) | gear stiffness plant (N·m/rad) | peak joint torque (N·m) |\n"
        "|---|---:|---|---|---|---|---:|---:|\n";
@@ -433,6 +499,7 @@ void section_definitions(std::string& r, const MetricsConfig& m) {
 
 std::string report_markdown(const ReportInput& in) {
   std::string r = "# ffdrive: the paper's experiment on the simulated arm\n\n";
+  section_payload(r, in);  // first: a payload mismatch changes how everything below reads
   if (!in.run_notes.empty()) {
     r += in.run_notes + "\n\n";
   }

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "ffdrive/robot/description.hpp"
+#include "ffdrive/robot/payload.hpp"
 #include "ffdrive/sim/metrics.hpp"
 #include "ffdrive/sim/plant.hpp"
 #include "ffdrive/sim/run_record.hpp"
@@ -17,8 +18,11 @@ namespace ffdrive::sim {
 struct ReportInput {
   // Measured metrics per method; the names "pd", "gravity", "complete" are compared.
   std::vector<std::pair<std::string, MethodMetrics>> methods;
-  const robot::Description* plant = nullptr;       // the plant's true parameters
+  const robot::Description* plant = nullptr;       // the plant's true parameters (and payload)
   const robot::Description* controller = nullptr;  // the controller's model parameters
+  // The controller's payload (load data); nullptr: the controller description's payload. The
+  // report opens with it when it is not the plant's.
+  const robot::Payload* controller_payload = nullptr;
   PlantConfig plant_config;
   MetricsConfig metrics_config;
   std::string run_notes;  // markdown from the program: path, planner, gains, seed, sources
