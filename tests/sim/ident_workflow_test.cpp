@@ -9,6 +9,7 @@
 // CAD values.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -78,6 +79,7 @@ TEST(IdentWorkflow, IdentifiedModelPredictsTheGatePathAndTracksLikeTheTruth) {
   const Eigen::VectorXd beta_true_arm = sim::to_base(bp, robot::arm_parameters(truth));
   const Eigen::VectorXd beta_arm = id.beta_arm();
   int large = 0;
+  double worst_rel = 0.0;
   for (Eigen::Index k = 0; k < id.beta.size(); ++k) {
     // Parameters carrying real torque (|beta| >= 0.1 in SI units: the mass and inertia groups
     // of the arm, friction of every joint) must be within 15 % of the truth. The Stribeck
@@ -86,10 +88,13 @@ TEST(IdentWorkflow, IdentifiedModelPredictsTheGatePathAndTracksLikeTheTruth) {
     const int col = bp.base_columns[static_cast<std::size_t>(k)];
     if (std::abs(beta_true_arm(k)) >= 0.1 && col % robot::kParamsPerJoint != robot::kFS) {
       ++large;
-      EXPECT_LT(std::abs(beta_arm(k) - beta_true_arm(k)), 0.15 * std::abs(beta_true_arm(k)))
-          << "beta" << k + 1 << " (arm)";
+      const double rel = std::abs(beta_arm(k) - beta_true_arm(k)) / std::abs(beta_true_arm(k));
+      worst_rel = std::max(worst_rel, rel);
+      EXPECT_LT(rel, 0.15) << "beta" << k + 1 << " (arm)";
     }
   }
+  std::printf("arm parts: %d base parameters with |beta| >= 0.1, worst error %.1f %%\n", large,
+              100.0 * worst_rel);
   EXPECT_GE(large, 15);
 
   // The file the firmware loads carries these parameters.
