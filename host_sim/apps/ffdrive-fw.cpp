@@ -28,6 +28,7 @@
 #include "ffdrive/sim/can_session.hpp"
 #include "ffdrive/sim/can_setup.hpp"
 #include "ffdrive/sim/cli.hpp"
+#include "ffdrive/sim/experiment.hpp"
 #include "ffdrive/sim/metrics.hpp"
 #include "ffdrive/sim/progress.hpp"
 
@@ -58,6 +59,7 @@ struct Options {
   std::string points_file, path_list;
   bool use_float = true;
   double duration_s = 0.0, settle_s = 0.3, after_stop_s = 2.5;
+  double payload_kg = 3.0;  // the controller's load data at boot (--inproc: the plant's too)
   std::uint64_t feedback_timeout = 0, deadline_us = 800, seed = 1;
   std::string out = ".";
 };
@@ -113,6 +115,11 @@ void add_options(CLI::App& app, Options& o) {
       ->default_str("the controller's, 20");
   cli::add_whole(app, "--deadline-us", o.deadline_us, 10, 990,
                  "realtime: wait for the feedback at most U us after SYNC", "U");
+  cli::add_real(app, "--payload-kg", o.payload_kg, 0.0, 10.0,
+                "the payload the controller is told at boot (load data; a client changes it "
+                "with the set-payload command); --inproc: the plant carries it too, over CAN the "
+                "drive has its own (ffdrive-plant --payload-kg)",
+                "KG");
   cli::add_whole(app, "--seed", o.seed, 0, 4'000'000'000ull, "--inproc: the plant's seed");
   app.add_option("--out", o.out,
                  "results: fw_rows.txt, fw_ticks.txt, fw_report.txt, fw_log.txt (one line per "
@@ -384,6 +391,7 @@ struct Run {
     cfg.session = sc;
     cfg.use_float = o.use_float;
     cfg.plant.seed = o.seed;
+    cfg.plant.payload_kg = o.payload_kg;
     sim::LineFile event_log(o.out + "/fw_log.txt");
     if (!event_log.ok())
       return fail("cannot write " + o.out + "/fw_log.txt");
@@ -412,6 +420,7 @@ int run_main(const Options& o, std::vector<JointVec<double>> q_points) {
   run.sc.settle_s = o.settle_s;
   run.sc.after_stop_s = o.after_stop_s;
   run.sc.feedback_timeout_ticks = static_cast<std::uint32_t>(o.feedback_timeout);
+  run.sc.payload = sim::payload_from_mass(o.payload_kg);
   run.sc.max_ticks =
       o.duration_s > 0.0 ? static_cast<std::uint32_t>(o.duration_s / kTick_s + 0.5) : 0u;
   return o.inproc ? run.inproc() : run.over_socketcan();

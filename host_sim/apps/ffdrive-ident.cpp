@@ -314,8 +314,13 @@ int cmd_validate(const ValidateArgs& a) {
   if (d.time_s.empty())
     return fail("gate run failed: " + err);
   const sim::Samples s = sim::process(d, popt);
+  // The validation run's payload is known (load data): the identified arm carries it, whatever
+  // payload the file was identified with. A format-1 file has its payload lumped in: as it is.
+  const robot::Payload told = sim::payload_from_mass(payload);
+  const robot::StdParams pi_id =
+      set.payload_lumped ? set.std_params() : robot::with_payload(set.arm_params(), told);
   const sim::TorqueCheck c =
-      sim::predict_torque(robot::nominal(), set.std_params(), s, JointVec<double>::Zero());
+      sim::predict_torque(robot::nominal(), pi_id, s, JointVec<double>::Zero());
   {
     // Per-sample measured vs predicted torque, for plots and diagnosis.
     std::FILE* f = std::fopen((dir + "/validation_torque.csv").c_str(), "w");
@@ -328,10 +333,9 @@ int cmd_validate(const ValidateArgs& a) {
     const robot::RneaModel<double> model = robot::make_rnea_model<double>(robot::nominal());
     robot::RneaData<double> data;
     robot::Regressor<double> y;
-    const robot::StdParams pi = set.std_params();
     for (std::size_t i = 0; i < s.q.size(); ++i) {
       sim::sample_regressor(model, data, s, i, y);
-      const JointVec<double> tau = y * pi;
+      const JointVec<double> tau = y * pi_id;
       std::fprintf(f, "%.4f", s.time_s[i]);
       for (Eigen::Index j = 0; j < 6; ++j)
         std::fprintf(f, ",%.6g,%.6g", s.tau[i](j), tau(j));
@@ -340,7 +344,8 @@ int cmd_validate(const ValidateArgs& a) {
     std::fclose(f);
   }
   const sim::TorqueCheck c_nom = sim::predict_torque(
-      robot::nominal(), robot::standard_parameters(robot::nominal()), s, JointVec<double>::Zero());
+      robot::nominal(), robot::with_payload(robot::arm_parameters(robot::nominal()), told), s,
+      JointVec<double>::Zero());
 
   std::string tracking;
   if (!a.no_tracking) {
@@ -349,6 +354,7 @@ int cmd_validate(const ValidateArgs& a) {
     sim::ExperimentConfig cfg;
     cfg.plant.seed = useed;
     cfg.plant.payload_kg = payload;
+    cfg.controller_payload = told;  // the CAD arm and the gravity run are told it too
     auto run = [&](control::Method m, const robot::StdParams* pi) {
       sim::ExperimentConfig c2 = cfg;
       c2.method = m;
@@ -358,7 +364,6 @@ int cmd_validate(const ValidateArgs& a) {
       }
       return sim::compute_metrics(sim::run_experiment(q, c2).log);
     };
-    const robot::StdParams pi_id = set.std_params();
     const robot::StdParams pi_true = robot::standard_parameters(plant_truth(useed, payload));
     const sim::MethodMetrics g = run(control::Method::kGravity, nullptr);
     const sim::MethodMetrics cn = run(control::Method::kComplete, nullptr);

@@ -43,7 +43,9 @@ struct Options {
   std::string method = "all";
   std::string points_file;  // "" = the built-in Table 2
   std::string path = "p3,p7,p8,p5";
-  double payload_kg = 3.0;
+  double payload_kg = 3.0;             // the plant's, and the controller's unless the next is set
+  double controller_payload_kg = -1.0;  // < 0: not given (the controller is told payload_kg)
+  bool payload_given = false;           // --payload-kg on the command line
   double speed_scale = 1.0;
   std::uint64_t seed = 1;
   std::string scalar = "float";
@@ -72,7 +74,16 @@ void add_options(CLI::App& app, Options& o) {
   app.add_option("--path", o.path, "comma-separated point names")
       ->type_name("LIST")
       ->default_str(o.path);
-  cli::add_real(app, "--payload-kg", o.payload_kg, 0.0, 10.0, "true payload at the tool, kg", "KG");
+  cli::add_real(app, "--payload-kg", o.payload_kg, 0.0, 10.0,
+                "the payload at the tool: the plant carries it and the controller is told it "
+                "(the nominal payload's shape at this mass)",
+                "KG")
+      ->each([&o](const std::string&) { o.payload_given = true; });
+  cli::add_real(app, "--controller-payload-kg", o.controller_payload_kg, 0.0, 10.0,
+                "tell the controller another payload than the plant carries (a mismatch study; "
+                "the report says so first)",
+                "KG")
+      ->default_str("--payload-kg");
   cli::add_whole(app, "--seed", o.seed, 0, UINT64_MAX,
                  "plant parameter perturbation and sensor noise");
   cli::add_choice(app, "--scalar", o.scalar, {"float", "double"},
@@ -150,20 +161,28 @@ int load_inputs(const Options& o, int argc, char** argv, Inputs& in) {
     f.role = "parameter file";
     if (!sim::identify_file(o.params_file, f.file))
       return cli::fail(kProgram, o.params_file + ": cannot read");
-    // The format's own CRC-32 field (bytes 0..715) names the parameter set itself.
+    // The format's own CRC-32 field (the file's last four bytes, in either format) names the
+    // parameter set itself; the loader above has checked the size and the CRC.
     std::FILE* pf = std::fopen(o.params_file.c_str(), "rb");
     std::uint8_t buf[params::kFileSize] = {};
-    const bool read = pf != nullptr && std::fread(buf, 1, sizeof buf, pf) == sizeof buf;
+    const std::size_t n = pf != nullptr ? std::fread(buf, 1, sizeof buf, pf) : 0u;
     if (pf != nullptr)
       std::fclose(pf);
-    if (!read)
+    if (n != params::kFileSize && n != params::kFileSizeV1)
       return cli::fail(kProgram, o.params_file + ": cannot read");
-    char note[96];
-    std::snprintf(note, sizeof note, "%s; its CRC-32 field 0x%08x",
+    char note[128];
+    std::snprintf(note, sizeof note, "%s, format %d%s; its CRC-32 field 0x%08x",
                   (in.model_set.flags & params::kFlagIdentified) != 0u ? "identified" : "nominal",
-                  static_cast<unsigned>(params::detail::get_u32(buf + params::kCrcOffset)));
+                  n == params::kFileSizeV1 ? 1 : 2,
+                  in.model_set.payload_lumped ? " (payload lumped in)" : "",
+                  static_cast<unsigned>(params::detail::get_u32(buf + n - 4)));
     f.note = note;
     in.record.inputs.push_back(f);
+    if (in.model_set.payload_lumped && o.controller_payload_kg >= 0.0)
+      return cli::fail(kProgram,
+                       "--controller-payload-kg: " + o.params_file +
+                           " has its payload lumped into link 6 (a format-1 file, no load "
+                           "data): the controller's payload cannot be set apart from it");
   }
 
   in.plan_opt.v_max_m_s *= o.speed_scale;
@@ -242,6 +261,21 @@ int run(const Options& o, Inputs& in) {
   cfg.plant.seed = o.seed;
   cfg.plant.payload_kg = o.payload_kg;
   cfg.progress = !o.quiet;
+  // The controller's payload (load data): --controller-payload-kg, else --payload-kg; a
+  // parameter file with load data brings its own payload, which an explicit --payload-kg
+  // replaces. A lumped file (format 1) has no load data: its model is used as it is.
+  const bool lumped = !o.params_file.empty() && in.model_set.payload_lumped;
+  if (!o.params_file.empty() && !lumped) {
+    cfg.use_model_params = false;
+    cfg.use_arm_params = true;
+    cfg.arm_params = in.model_set.arm_params();
+  }
+  if (o.controller_payload_kg >= 0.0)
+    cfg.controller_payload = sim::payload_from_mass(o.controller_payload_kg);
+  else if (!o.params_file.empty() && !lumped && !o.payload_given)
+    cfg.controller_payload = in.model_set.payload;
+  else
+    cfg.controller_payload = sim::payload_from_mass(o.payload_kg);
 
   // The length of the whole job before it starts: per run one row per tick, as
   // run_experiment logs them (boot, rest, the points and two more to reach the hold, the hold).
@@ -252,6 +286,11 @@ int run(const Options& o, Inputs& in) {
   std::printf("ffdrive-sim: path %s, %zu ticks (%.3f s) of motion, seed %llu, payload %.2f kg\n",
               join_path(in.path).c_str(), in.plan.stats.ticks, in.plan.stats.duration_s,
               static_cast<unsigned long long>(o.seed), o.payload_kg);
+  if (lumped)
+    std::printf("ffdrive-sim: the controller's payload is lumped into its model (format-1 file)\n");
+  else if (std::abs(cfg.controller_payload.mass_kg - o.payload_kg) > 1e-12)
+    std::printf("ffdrive-sim: the controller is told %.2f kg (the plant carries %.2f kg)\n",
+                cfg.controller_payload.mass_kg, o.payload_kg);
   std::printf(
       "ffdrive-sim: planned %zu run%s of %zu ticks (%.3f s of plant time) each: %zu ticks, "
       "%.1f s in all\n",
@@ -323,6 +362,7 @@ int run(const Options& o, Inputs& in) {
       sim::ExperimentConfig c2 = cfg;
       c2.method = control::Method::kComplete;
       c2.use_model_params = std::string(which) == "truth";
+      c2.use_arm_params = false;  // nominal: the CAD arm with the run's controller payload
       c2.model_params = pi_true;
       const std::string name = std::string("complete_") + which;
       announce(name);
@@ -375,6 +415,8 @@ int run(const Options& o, Inputs& in) {
   rin.methods = all;
   rin.plant = &plant_truth;
   rin.controller = &robot::nominal();
+  rin.controller_payload = &cfg.controller_payload;
+  rin.controller_payload_lumped = lumped;
   rin.plant_config = cfg.plant;
   rin.metrics_config = mcfg;
   const sim::PlanStats& ps = in.plan.stats;

@@ -55,9 +55,10 @@ Payloads payloads(const ReportInput& in) {
   p.controller =
       in.controller_payload != nullptr ? *in.controller_payload : robot::payload_of(*in.controller);
   p.differ =
-      std::abs(p.plant.mass_kg - p.controller.mass_kg) > 1e-9 ||
+      !in.controller_payload_lumped &&
+      (std::abs(p.plant.mass_kg - p.controller.mass_kg) > 1e-9 ||
       (p.plant.com_m - p.controller.com_m).norm() > 1e-9 ||
-      (p.plant.inertia_com_kgm2 - p.controller.inertia_com_kgm2).cwiseAbs().maxCoeff() > 1e-12;
+      (p.plant.inertia_com_kgm2 - p.controller.inertia_com_kgm2).cwiseAbs().maxCoeff() > 1e-12);
   return p;
 }
 
@@ -71,6 +72,12 @@ void section_payload(std::string& r, const ReportInput& in) {
   const Payloads p = payloads(in);
   if (!p.known)
     return;
+  if (in.controller_payload_lumped) {
+    r += "Payload: the plant carries " + payload_text(p.plant) +
+         "; the controller's model has its payload lumped into link 6 (a format-1 parameter "
+         "file, no load data), so which payload it assumes is not known here.\n\n";
+    return;
+  }
   if (p.differ) {
     r += "**Payload mismatch: the controller is told " + payload_text(p.controller) +
          ", the plant carries " + payload_text(p.plant) +
@@ -436,10 +443,13 @@ void section_params(std::string& r, const ReportInput& in) {
   }
   const double controller_kg =
       in.controller_payload != nullptr ? in.controller_payload->mass_kg : c.payload_kg;
-  r +=
-      fmt("\nPayload: plant %.2f kg, controller %.2f kg (load data, beside the arm's "
-          "parameters).\n\n",
-          p.payload_kg, controller_kg);
+  if (in.controller_payload_lumped)
+    r += fmt("\nPayload: plant %.2f kg, controller lumped into link 6 (no load data).\n\n",
+             p.payload_kg);
+  else
+    r += fmt("\nPayload: plant %.2f kg, controller %.2f kg (load data, beside the arm's "
+             "parameters).\n\n",
+             p.payload_kg, controller_kg);
   r += "| joint | N | rotor J_m plant / ctrl (kg·m²) | Coulomb (N·m) | viscous (N·m·s/rad) | "
        "Stribeck (N·m) | gear stiffness plant (N·m/rad) | peak joint torque (N·m) |\n"
        "|---|---:|---|---|---|---|---:|---:|\n";

@@ -16,4 +16,9 @@ if(NOT FFDRIVE_SANITIZE)
                    $<TARGET_FILE_DIR:ffdrive-sim> ${PROJECT_SOURCE_DIR}
                    ${CMAKE_CURRENT_BINARY_DIR}/reproduces)
   set_tests_properties(sim.cli_report_reproduces PROPERTIES LABELS sim TIMEOUT 900)
+  add_test(NAME sim.cli_payload
+           COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh payload
+                   $<TARGET_FILE_DIR:ffdrive-sim> ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/payload)
+  set_tests_properties(sim.cli_payload PROPERTIES LABELS sim TIMEOUT 900)
 endif()

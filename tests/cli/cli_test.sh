@@ -7,6 +7,7 @@
 #   opt_equals    --opt=value works as --opt value
 #   inputs_first  a bad input is refused before anything is written to --out
 #   reproduces    the command report.md records reruns the run: the same bytes (label sim)
+#   payload       --payload-kg 0 for plant and controller, --controller-payload-kg alone (label sim)
 set -u
 case_name=$1
 bin=$2
@@ -24,9 +25,9 @@ run() { "$@" > "$out" 2> "$err"; }
 one_line() { tr '\n' ' ' < "$1" | cut -c1-400; }
 
 # Every option of each program (and command); --help must list each.
-sim_opts="--method --points --path --payload-kg --seed --scalar --speed-scale --out --params --quiet --help --version"
+sim_opts="--method --points --path --payload-kg --controller-payload-kg --seed --scalar --speed-scale --out --params --quiet --help --version"
 plant_opts="--can --points --path --seed --payload-kg --rigid --excitation --torque-actual --stuck-encoder --block-joint --command-timeout --idle-timeout-s --out --help --version"
-fw_opts="--can --inproc --merge --decode --bus-load --mode --method --points --path --scalar --commands --no-auto-enable --duration-s --settle-s --after-stop-s --feedback-timeout --deadline-us --seed --out --quiet --help --version"
+fw_opts="--can --inproc --merge --decode --bus-load --mode --method --points --path --scalar --commands --no-auto-enable --duration-s --settle-s --after-stop-s --feedback-timeout --deadline-us --payload-kg --seed --out --quiet --help --version"
 canfault_opts="--a --b --loss --burst-every --burst-len --delay-ms --delay-p --dup --reorder --seed --max-s --report --help --version"
 ident_opts="excite run identify validate header all --help --version"
 excite_opts="--out --harmonics --base-hz --periods --iterations --seed --help"
@@ -210,7 +211,7 @@ reproduces)
   grep -qF "(commit $commit)" "$a/report.md"
   check "report.md records the commit ($commit)" $?
   crc=$(python3 -c "import sys, zlib; print('0x%08x' % zlib.crc32(open(sys.argv[1], 'rb').read()))" "$w1/in/model.ffp")
-  grep -q "| parameter file | \`in/model.ffp\` | 720 | $crc |" "$a/report.md"
+  grep -q "| parameter file | \`in/model.ffp\` | 800 | $crc |" "$a/report.md"
   check "report.md names the parameter file and its CRC-32 ($crc)" $? "$(grep 'parameter file |' "$a/report.md")"
   for f in complete.csv complete_nominal.csv complete_truth.csv metrics.json; do
     crc=$(python3 -c "import sys, zlib; print('0x%08x' % zlib.crc32(open(sys.argv[1], 'rb').read()))" "$a/$f")
@@ -250,6 +251,36 @@ reproduces)
     test $? -ne 0 && grep -q "changed since the run" "$work/plot2.err"
     check "plot_report.py refuses a CSV that differs from the manifest" $? "$(one_line "$work/plot2.err")"
   fi
+  ;;
+payload)
+  # --payload-kg sets the plant's and the controller's payload; --controller-payload-kg only
+  # the controller's, and the report then opens with the mismatch.
+  "$bin/ffdrive-sim" --payload-kg 0 --out "$work/P0" --quiet > "$work/p0.out" 2> "$work/p0.err"
+  rc=$?
+  check "ffdrive-sim --payload-kg 0 exits 0" $rc "exit $rc; $(one_line "$work/p0.err")"
+  sed -n 3p "$work/P0/report.md" | grep -q "^Payload: controller and plant both 0 kg\.$"
+  check "at --payload-kg 0 the report opens with both payloads 0 kg" $? "$(sed -n 3p "$work/P0/report.md")"
+  /usr/bin/python3 - "$work/P0/metrics.json" > "$work/p0.cmp" <<'PY'
+import json, sys
+m = json.load(open(sys.argv[1]))["methods"]
+c, g = m["complete"]["max_abs_error_rad"], m["gravity"]["max_abs_error_rad"]
+print(" ".join("J%d %.4f/%.4f" % (j + 1, c[j], g[j]) for j in range(3)))
+sys.exit(0 if all(c[j] < g[j] for j in range(3)) else 1)
+PY
+  check "at 0 kg complete's max error is below gravity's on J1-J3 (complete/gravity rad)" $? "$(cat "$work/p0.cmp")"
+  echo "  complete/gravity max |e| at 0 kg: $(cat "$work/p0.cmp")"
+  "$bin/ffdrive-sim" --payload-kg 0 --controller-payload-kg 3 --method complete \
+    --out "$work/P0C3" --quiet > "$work/p03.out" 2> "$work/p03.err"
+  rc=$?
+  check "ffdrive-sim --payload-kg 0 --controller-payload-kg 3 exits 0" $rc "exit $rc; $(one_line "$work/p03.err")"
+  sed -n 3p "$work/P0C3/report.md" | grep -q "^\*\*Payload mismatch: the controller is told 3 kg at [0-9.]* mm from the flange, the plant carries 0 kg\.\*\*"
+  check "with only the plant at 0 kg the report opens with the payload mismatch" $? "$(sed -n 3p "$work/P0C3/report.md" | cut -c1-200)"
+  grep -q "the controller is told 3.00 kg (the plant carries 0.00 kg)" "$work/p03.out"
+  check "ffdrive-sim says so before the run" $? "$(one_line "$work/p03.out")"
+  run "$bin/ffdrive-sim" --params "$src/tests/fuzz/corpus/param_file/format_v1" --controller-payload-kg 1 --out "$work/L"
+  rc=$?
+  test $rc -eq 2 && grep -q "^ffdrive-sim: error: --controller-payload-kg: .*lumped" "$err" && test ! -e "$work/L"
+  check "--controller-payload-kg with a lumped (format-1) file: exit 2 before --out" $? "exit $rc; $(one_line "$err")"
   ;;
 *)
   echo "cli_test: unknown case '$case_name'" >&2

@@ -23,6 +23,9 @@ struct ReportInput {
   // The controller's payload (load data); nullptr: the controller description's payload. The
   // report opens with it when it is not the plant's.
   const robot::Payload* controller_payload = nullptr;
+  // The controller's model has a payload lumped into link 6 (a format-1 parameter file): it has
+  // no load data, and the report says so instead of comparing payloads.
+  bool controller_payload_lumped = false;
   PlantConfig plant_config;
   MetricsConfig metrics_config;
   std::string run_notes;  // markdown from the program: path, planner, gains, seed, sources
