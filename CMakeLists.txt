@@ -11,6 +11,15 @@ set(FFDRIVE_TEST_PREFIX "" CACHE STRING "Prefix of CTest names in this build tre
 
 include(cmake/ffdrive.cmake)
 
+# A compiler cache when there is one: `make test` builds the host tree a second time in a clean
+# clone (sim.demo_from_clone). Paths under the source tree are hashed relative to it, so the
+# clone's compiles hit the cache the first tree filled; a -D or a flag that differs still misses.
+find_program(FFDRIVE_CCACHE ccache)
+if(FFDRIVE_CCACHE AND NOT DEFINED CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_C_COMPILER_LAUNCHER env CCACHE_BASEDIR=${PROJECT_SOURCE_DIR} CCACHE_NOHASHDIR=1 ${FFDRIVE_CCACHE})
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CMAKE_C_COMPILER_LAUNCHER})
+endif()
+
 # Eigen is header-only and the one dependency of the core, on host and target alike.
 find_path(FFDRIVE_EIGEN_DIR Eigen/Core PATHS /usr/include/eigen3 NO_CMAKE_FIND_ROOT_PATH REQUIRED)
 add_library(ffdrive_eigen INTERFACE)

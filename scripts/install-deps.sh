@@ -5,6 +5,7 @@ set -euo pipefail
 
 packages=(
   build-essential cmake ninja-build
+  ccache                   # make test builds the host tree twice (its clean-clone demo test)
   libeigen3-dev            # the only dependency of the target build
   libsimbody-dev           # host plant
   libcli11-dev             # the host programs' command lines (header-only)
