@@ -22,6 +22,10 @@ add_custom_target(ffdrive_commit_stamp COMMAND ${_commit_cmd} BYPRODUCTS ${FFDRI
                   VERBATIM)
 
 file(GLOB FFDRIVE_SIM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+# The shipped teach points are found in the source tree (default_gate_points_file); one file gets
+# the path, so a clone's other objects still match a compiler cache's entries.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/teach_points.cpp PROPERTIES
+                            COMPILE_DEFINITIONS "FFDRIVE_SOURCE_DIR=\"${PROJECT_SOURCE_DIR}\"")
 # The command-line layer goes into a library of its own with the commit: a new commit (or the
 # first edit after one, "-dirty") relinks the programs and their test, not every test.
 list(FILTER FFDRIVE_SIM_SOURCES EXCLUDE REGEX "/src/cli\\.cpp$")

@@ -24,6 +24,9 @@ foreach(t ${UNIT_TESTS})
   ffdrive_add_gtest(${t} unit ffdrive_core ffdrive_hal_host ffdrive_sim_lib)
 endforeach()
 
+# The teach-point fixtures are found in the source tree.
+target_compile_definitions(traj_plan_test PRIVATE FFDRIVE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
 # The command-line layer (host_sim/, with the build's commit) only where it is tested.
 target_link_libraries(cli_test PRIVATE ffdrive_cli)
 

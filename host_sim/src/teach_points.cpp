@@ -375,11 +375,9 @@ std::vector<std::string> default_gate_path() {
 }
 
 std::string default_gate_points_file() {
-  // This file is host_sim/src/teach_points.cpp; the data sits in host_sim/data/.
-  std::string here = __FILE__;
-  const std::size_t slash = here.find_last_of('/');
-  here = slash == std::string::npos ? std::string(".") : here.substr(0, slash);
-  return here + "/../data/gate_points.csv";
+  // The source tree's own copy (FFDRIVE_SOURCE_DIR is set for this file alone by
+  // host_sim/CMakeLists.txt; __FILE__ is not absolute under a compiler cache's base_dir).
+  return std::string(FFDRIVE_SOURCE_DIR) + "/host_sim/data/gate_points.csv";
 }
 
 }  // namespace ffdrive::sim

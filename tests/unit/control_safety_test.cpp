@@ -335,6 +335,65 @@ TEST(Safety, TrueReadingsAfterAGapBeyondTheWatchdogAreNotAnEncoderFault) {
   EXPECT_TRUE(r.power_on);  // the category-1 hold goes on, torque on, feedback back
 }
 
+// A gap shorter than the watchdog, coasted through at the last speed, while the joint really
+// slowed down (a drive's quick stop, a collision): the first reading after it corrects the
+// estimate by many ticks' worth of motion at once. That correction is not motion: the speed is
+// the mean over the gap, so it trips no velocity limit and kicks no D term.
+TEST(Safety, ACorrectionAfterACoastedGapIsNotSpeed) {
+  Rig r(Method::kComplete);
+  r.enable_and_settle();
+  JointVec<double> q = pose();
+  double v_rad_s = 0.0;
+  auto push_ramp = [&](int n) {  // J1 speeds up at 5 rad/s² to 1.5 rad/s, then keeps it
+    for (int k = 0; k < n; ++k) {
+      traj::QueuedPoint p;
+      v_rad_s = std::min(1.5, v_rad_s + 5.0 * kTick_s);
+      q(0) += v_rad_s * kTick_s;
+      ASSERT_EQ(traj::rad_to_q28(q, p.q_q28), traj::AngleStatus::kOk);
+      ASSERT_EQ(r.ctrl.queue().push(p), traj::RingStatus::kOk);
+    }
+  };
+  push_ramp(1);
+  ASSERT_EQ(r.ctrl.start(), Refusal::kNone);
+  push_ramp(100);
+  for (int i = 0; i < 400; ++i) {
+    push_ramp(1);
+    r.step();
+  }
+  ASSERT_EQ(r.ctrl.state(), State::kTracking);
+  const auto before = r.raw();
+  r.step();
+  const auto at_gap = r.raw();  // the last reading before the gap
+  const std::int32_t step = static_cast<std::int32_t>(at_gap[0] - before[0]);
+  ASSERT_GT(std::abs(step), 10);
+  const double q_at_gap = r.ctrl.status().q_rad(0);
+  const std::uint32_t gap = 13;
+  ASSERT_LT(gap, r.cfg.watchdog_ticks);
+  control::TickInput stale;
+  stale.feedback_fresh = false;
+  stale.encoder_raw = at_gap;
+  for (std::uint32_t k = 0; k < gap; ++k) {
+    push_ramp(1);
+    r.step(stale, false);
+  }
+  // The joint moved on for 3 ticks and stopped; the estimate coasted 13 ticks at the old speed.
+  auto back = at_gap;
+  back[0] += static_cast<std::uint32_t>(3 * step);
+  control::TickInput in;
+  in.encoder_raw = back;
+  push_ramp(1);
+  const auto& st = r.step(in, false);
+  EXPECT_EQ(st.faults, 0u) << "no velocity limit (0x40) from the correction";
+  const double mean_rad_s = (st.q_rad(0) - q_at_gap) / ((gap + 1) * kTick_s);
+  // To the integer mean's rounding: one Q3.28 step per tick, 2^-28 rad / 1 ms = 3.7e-6 rad/s.
+  EXPECT_NEAR(st.qd_rad_s(0), mean_rad_s, std::ldexp(1.0, -28) / kTick_s)
+      << "the speed is the mean over the gap";
+  // The D term sees the reference's motion minus the joint's mean speed, not the correction.
+  const double d_part = st.torque.pd(0) - r.cfg.gains.kp_Nm_per_rad(0) * st.error_rad(0);
+  EXPECT_LE(std::abs(d_part), r.cfg.gains.kd_Nms_per_rad(0) * (1.5 - mean_rad_s + 0.05));
+  EXPECT_EQ(r.ctrl.state(), State::kTracking);
+}
+
 TEST(Safety, PositionIsContinuousThroughACounterWrap) {
   // J1's counter reads 2^32 − 2000 at the start pose, so it wraps to 0 as the joint moves on.
   const robot::Drive& d1 = robot::nominal().drives[0];

@@ -33,9 +33,7 @@ using ffdrive::sim::TeachErrorCode;
 using ffdrive::sim::TeachPoints;
 
 std::string fixture(const std::string& name) {
-  std::string here = __FILE__;  // tests/unit/traj_plan_test.cpp
-  here = here.substr(0, here.find_last_of('/'));
-  return here + "/../data/traj/" + name;
+  return std::string(FFDRIVE_SOURCE_DIR) + "/tests/data/traj/" + name;  // tests/CMakeLists.txt
 }
 
 TeachPoints gate_points() {

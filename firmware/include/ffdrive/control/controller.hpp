@@ -383,9 +383,13 @@ class Controller {
     bool rereferenced = false;
     for (std::size_t j = 0; j < kNumJoints; ++j) {
       JointEncoder& enc = encoder_[j];
+      bool accepted = false;   // this tick's reading of the joint was taken
+      std::uint32_t span = 1;  // ticks since the previous accepted reading
       if (!enc.initialised()) {
-        if (fresh)
+        if (fresh) {
           enc.init(in.encoder_raw[j]);
+          accepted = true;
+        }
       } else if (!fresh) {
         // Coast at the last speed through a short gap; once the watchdog has latched the
         // estimate stops where it is (extrapolating further would let the hold's PD chase a
@@ -400,6 +404,7 @@ class Controller {
         // (modular difference from the last accepted reading: exact across any gap shorter
         // than half the counter range).
         enc.rereference(in.encoder_raw[j]);
+        accepted = true;
         since_accepted_[j] = 0;
         glitch_run_[j] = 0;
         zero_run_[j] = 0;
@@ -442,12 +447,26 @@ class Controller {
             zero_run_[j] = 0;
           }
           enc.update(in.encoder_raw[j], ticks);
+          accepted = true;
+          span = ticks;
         }
       }
       const std::int64_t q = enc.angle_q28(calibration_[j]);
       const auto i = static_cast<Eigen::Index>(j);
       // Velocity from the exact integer difference of consecutive angles.
-      qd_meas_(i) = traj::q28_to_rad<S>(q - q_q28_(i)) * inv_T_;
+      std::int64_t step_q28 = q - q_q28_(i);
+      if (span > 1u) {
+        // The first reading after coasted ticks corrects the estimate by what the coasting got
+        // wrong: that correction is not motion (a joint slowed by a quick stop would read as a
+        // speed spike, latch kVelocityLimit and kick the D term). The speed is the mean over
+        // the span since the last reading, and the error's difference is taken against it.
+        const std::int64_t mean_step_q28 = (q - accepted_q28_[j]) / static_cast<std::int64_t>(span);
+        prev_error_q28_(i) -= step_q28 - mean_step_q28;
+        step_q28 = mean_step_q28;
+      }
+      if (accepted)
+        accepted_q28_[j] = q;
+      qd_meas_(i) = traj::q28_to_rad<S>(step_q28) * inv_T_;
       q_q28_(i) = q;
       status_.q_rad(i) = traj::q28_to_rad<S>(q);
     }
@@ -751,7 +770,8 @@ class Controller {
       Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1>::Zero();
   std::array<std::uint32_t, kNumJoints> glitch_run_{};
   std::array<std::uint32_t, kNumJoints> since_accepted_{};  // coasted ticks per joint
-  std::array<bool, kNumJoints> speed_unknown_{};  // re-referenced after a gap, no speed yet
+  std::array<bool, kNumJoints> speed_unknown_{};         // re-referenced after a gap, no speed yet
+  std::array<std::int64_t, kNumJoints> accepted_q28_{};  // angle at the last accepted reading
   std::array<std::uint32_t, kNumJoints> zero_run_{};
   std::array<std::int32_t, kNumJoints> moving_step_{};
   bool first_read_done_ = false;
