@@ -46,6 +46,9 @@ constexpr double kMaxHoldDrift_rad = 0.01;  // docs/reliability.md: drift while 
 // A fault latched at speed v is braked by the hold's PD (8 Hz, ζ 0.9): about v/(ζω) ≈ 20 ms of
 // travel, 0.02 rad at the move's 0.94 rad/s peak; bound with margin.
 constexpr double kMaxStoppingDrift_rad = 0.04;
+// An arm already still when the fault latches and held on its encoders, by the firmware or the
+// drive's quick stop: docs/reliability.md measures 3.1e-7 rad (hold) and 4.9e-7 rad (brakes).
+constexpr double kStillHoldDrift_rad = 1.5e-6;
 
 JointVec<double> start_pose() {
   JointVec<double> q;
@@ -85,12 +88,14 @@ struct Scenario {
 };
 
 struct Outcome {
-  std::array<std::uint32_t, 9> latched_at{};  // first tick each fault bit latched (kNever)
+  // First tick each fault bit latched (kNever), every bit of control::Fault.
+  std::array<std::uint32_t, control::kNumFaultBits> latched_at{};
   std::uint32_t fault_history = 0;
   State final_state = State::kBoot;
   std::uint32_t watchdog_after_last_fresh = kNever;  // ticks from the last fresh frame
   std::uint32_t last_fresh_tick = 0;
   std::uint32_t torque_off_tick = kNever;
+  std::uint32_t drive_fault_tick = kNever;  // the drive first in fault (after its service)
   // After torque off the drive's holding brakes hold the arm: the true link angle's largest
   // move from the torque-off tick on (the brakes close 20 ms after it), and from 50 ms after.
   double max_off_drift_rad = 0.0, max_braked_drift_rad = 0.0;
@@ -234,6 +239,8 @@ Outcome run(const Scenario& sc) {
     fw_faulty.pump();
     plant.set_due(k);  // the arm's time runs on whether or not the drive sees a SYNC
     drive.service();
+    if (drive.fault() && o.drive_fault_tick == kNever)
+      o.drive_fault_tick = k;
     plant.catch_up();
     drive_tx.pump();
     if (k == sc.clear_tick)
@@ -598,11 +605,15 @@ TEST(FaultInjection, FeedbackLostForGoodWhileHoldingHoldsThenRemovesTorque) {
   EXPECT_LE(o.speed_at_latch_rad_s, 0.05);
   ASSERT_NE(o.torque_off_tick, kNever);
   const std::uint32_t held = o.torque_off_tick - o.first(Fault::kWatchdog);
-  EXPECT_GE(held, o.fault_hold_ticks);
-  EXPECT_LE(held, o.fault_hold_ticks + 1u);
-  // "Shutdown": the drive holds the torque while its brakes close, then they hold the arm.
+  EXPECT_EQ(held, o.fault_hold_ticks) << "torque off fault_hold_ticks after the latch";
+  // Still when the feedback went: the drive's quick stop holds it (docs/reliability.md:
+  // 3.1e-7 rad), asserted with a margin of 3 for the other trees' rounding, not the 0.01 rad
+  // a moving arm's hold is allowed.
+  EXPECT_LE(o.max_hold_drift_rad, kStillHoldDrift_rad);
+  // "Shutdown": the drive holds the torque while its brakes close, then they hold the arm
+  // (4.9e-7 rad measured).
   EXPECT_EQ(o.brake_engagements, 1u);
-  EXPECT_LE(o.max_off_drift_rad, kMaxHoldDrift_rad);
+  EXPECT_LE(o.max_off_drift_rad, kStillHoldDrift_rad);
   std::printf(
       "[fault] hold: %u ticks from the latch to torque off, drift %.2e rad; after torque "
       "off (brakes) %.2e rad\n",
@@ -717,14 +728,15 @@ TEST(FaultInjection, StuckEncoderOnAMovingJointLatchesWithinTwoTicksAndCutsTorqu
   expect_safe(o);
   const std::uint32_t at = o.first(Fault::kEncoderInvalid);
   ASSERT_NE(at, kNever);
-  // The first repeated value is read at kMidMoveTick: flagged in that tick or the next.
-  EXPECT_GE(at, kMidMoveTick);
-  EXPECT_LE(at, kMidMoveTick + 1u);
+  // The first repeated value is read at kMidMoveTick (a plausible stop), the second latches.
+  EXPECT_EQ(at, kMidMoveTick + 1u);
+  EXPECT_EQ(o.fault_history, control::bits(Fault::kEncoderInvalid)) << "that fault alone";
   EXPECT_EQ(o.controlword_at_first_fault, can::kCwDisableVoltage)
       << "category 0: power off at once (disable voltage), the brakes close on their own";
   // Torque off at once; the arm moves until the brakes have closed (20 ms), then stays.
   EXPECT_EQ(o.brake_engagements, 1u);
-  EXPECT_LE(o.max_off_drift_rad, 0.05);
+  // docs/reliability.md: 0.014 rad until the brakes have closed; bound with 40 % margin.
+  EXPECT_LE(o.max_off_drift_rad, 0.02);
   EXPECT_LE(o.max_braked_drift_rad, 1e-6);
   std::printf(
       "[fault] stuck encoder flagged %u tick(s) after the first repeated reading; "
@@ -741,7 +753,7 @@ TEST(FaultInjection, BlockedJointLatchesTheFollowingError) {
   sc.ticks = 1200;
   const Outcome o = run(sc);
   expect_safe(o);
-  EXPECT_NE(o.fault_history & control::bits(Fault::kFollowingError), 0u);
+  EXPECT_EQ(o.fault_history, control::bits(Fault::kFollowingError)) << "that fault alone";
   EXPECT_EQ(o.first(Fault::kFollowingError), o.hold_start_tick);
   EXPECT_FALSE(o.completed);
 }
@@ -784,4 +796,14 @@ TEST(FaultInjection, DriveCommandTimeoutIsNoticedByTheFirmware) {
       << "the firmware latched no fault although the drive removed torque (can_session.hpp "
          "handle(): the feedback statusword, with the drive's kFault bit, is never looked at)";
   EXPECT_LE(o.hold_start_tick, kHoldingTick + 15u);
+  // The feedback that first carries the drive's fault bit is read in the tick the drive
+  // reported it: kDriveFault latches there, alone.
+  ASSERT_NE(o.drive_fault_tick, kNever);
+  EXPECT_EQ(o.first(Fault::kDriveFault), o.drive_fault_tick);
+  EXPECT_EQ(o.hold_start_tick, o.drive_fault_tick);
+  EXPECT_EQ(o.fault_history, control::bits(Fault::kDriveFault)) << "that fault alone";
+  // docs/reliability.md: drift 5.2e-4 rad once the drive holds again; bound with margin 2.
+  EXPECT_LE(o.max_hold_drift_rad, 1e-3);
+  std::printf("[fault] drive fault at tick %u (RPDOs lost from %u), kDriveFault latched %u\n",
+              o.drive_fault_tick, kHoldingTick, o.first(Fault::kDriveFault));
 }

@@ -2,6 +2,7 @@
 // Fault codes: one bit each, so a status word can carry every active cause at once. The stop
 // category (IEC 60204-1) each fault triggers is part of its definition, here, in one place.
 
+#include <cstddef>
 #include <cstdint>
 
 namespace ffdrive::control {
@@ -23,6 +24,11 @@ enum class Fault : std::uint32_t {
 constexpr std::uint32_t bits(Fault f) {
   return static_cast<std::uint32_t>(f);
 }
+
+// The fault bits in use are 0 .. kNumFaultBits − 1, kDriveFault the highest: whatever is
+// indexed by fault bit is sized from this (to_string below names every bit and none beyond).
+inline constexpr std::size_t kNumFaultBits = 10;
+static_assert(bits(Fault::kDriveFault) == 1u << (kNumFaultBits - 1));
 
 // IEC 60204-1 stop categories.
 enum class StopCategory : std::uint8_t {
@@ -88,5 +94,8 @@ constexpr const char* to_string(Fault f) {
   }
   return "?";
 }
+
+// A fault added above kDriveFault must move kNumFaultBits.
+static_assert(to_string(static_cast<Fault>(1u << kNumFaultBits))[0] == '?');
 
 }  // namespace ffdrive::control
