@@ -294,8 +294,7 @@ TEST(CanSession, WatchdogFiresWhenOnlyNonMotionFramesArrive) {
       fired_after = k;
   }
   EXPECT_EQ(rig.fw->controller().state(), State::kFault);
-  EXPECT_GE(fired_after, t_wd);
-  EXPECT_LE(fired_after, t_wd + 1);  // "fault by T_wd + 1 tick"
+  EXPECT_EQ(fired_after, t_wd + 1) << "the watchdog latches in the (T_wd + 1)-th blind tick";
   EXPECT_EQ(rig.fw->stats().commands, 2 * t_wd);
 }
 
@@ -827,6 +826,8 @@ TEST(CanSession, FrameLossSweep) {
       bus.set_drop(&Loss::drop, &loss);
       const auto& cfg = fw.controller().config();
       bool within = true;
+      bool overspeed = false;  // the arm itself faster than the velocity limit in some tick
+      JointVec<double> q_prev = rigid.q();
       while (!fw.done()) {
         fw.begin_tick();
         drive.service();
@@ -834,6 +835,12 @@ TEST(CanSession, FrameLossSweep) {
         cycles.cycles += 1000;
         fw.finish_tick(cycles);
         const auto& st = fw.controller().status();
+        // The arm's own mean speed over the tick (what an exact encoder measures).
+        for (Eigen::Index j = 0; j < 6; ++j) {
+          overspeed = overspeed || std::abs(rigid.q()(j) - q_prev(j)) / kTick_s >
+                                       static_cast<double>(cfg.max_velocity_rad_s(j));
+        }
+        q_prev = rigid.q();
         for (Eigen::Index j = 0; j < 6; ++j) {
           const float t = st.torque.command(j);
           within = within && std::isfinite(t) && std::abs(t) <= cfg.torque_limit_Nm(j);
@@ -853,20 +860,18 @@ TEST(CanSession, FrameLossSweep) {
       EXPECT_TRUE(within);
       EXPECT_GT(fw.stats().feedback_late, 0u);
       EXPECT_GT(drive.stats().held_ticks, 0u);  // lost commands were held by the drive
-      if (gap <= cfg.watchdog_ticks) {
-        EXPECT_EQ(st.fault_history & bits(Fault::kWatchdog), 0u);
-        // The one other cause seen: after a gap, a true reading can fail the controller's
-        // encoder plausibility check (its allowance assumes |q̈| ≤ 2·qdd_max, which a drive
-        // holding a stale torque for several ticks breaks): kEncoderInvalid, stop cat. 0 (the
-        // arm then falls, so limit faults may follow it).
-        if (st.fault_history == 0u) {
-          EXPECT_TRUE(fw.completed());
-        } else {
-          EXPECT_NE(st.fault_history & bits(Fault::kEncoderInvalid), 0u)
-              << "state " << control::to_string(st.state);
-        }
-      } else {
-        EXPECT_NE(st.fault_history & bits(Fault::kWatchdog), 0u);
+      // One outcome per run, from what happened to the arm: the watchdog exactly when the
+      // longest gap exceeded its tolerance, the velocity limit exactly when the arm itself ran
+      // faster than the limit (stale torques held by the drive through lost commands), no
+      // other fault. The true reading after a gap is never taken for an encoder fault
+      // (category 0 would drop the arm): the reading that ends a gap sets the position, the
+      // next one the speed (beyond the tolerance after JointEncoder::rereference).
+      const std::uint32_t expected = (gap > cfg.watchdog_ticks ? bits(Fault::kWatchdog) : 0u) |
+                                     (overspeed ? bits(Fault::kVelocityLimit) : 0u);
+      EXPECT_EQ(st.fault_history, expected) << "state " << control::to_string(st.state);
+      EXPECT_EQ(st.encoder_glitches, 0u);
+      if (expected == 0u) {
+        EXPECT_TRUE(fw.completed());
       }
     }
   }

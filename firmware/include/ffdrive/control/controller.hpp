@@ -220,6 +220,7 @@ class Controller {
       zero_run_.fill(0);
       since_accepted_.fill(0);
       speed_unknown_.fill(false);
+      feedback_gap_.fill(false);
     }
     return r;
   }
@@ -394,6 +395,7 @@ class Controller {
           enc.coast();
         }
         ++since_accepted_[j];
+        feedback_gap_[j] = true;
       } else if (since_accepted_[j] > config_.watchdog_ticks) {
         // Feedback is back after the watchdog: the estimate is stale by design, so the reading
         // re-references the joint instead of being judged against it.
@@ -404,6 +406,7 @@ class Controller {
         glitch_run_[j] = 0;
         zero_run_[j] = 0;
         speed_unknown_[j] = true;
+        feedback_gap_[j] = false;
         rereferenced = true;
       } else {
         // Ticks since the last accepted reading of this joint (more after coasting).
@@ -428,7 +431,12 @@ class Controller {
         } else {
           glitch_run_[j] = 0;
           since_accepted_[j] = 0;
-          speed_unknown_[j] = false;
+          // The reading that ends a feedback gap gives the position exactly, but as speed only
+          // the gap's mean (a drive holding a stale torque through it may have changed the
+          // speed by more than one tick's allowance): like a re-reference, the next reading
+          // sets the speed instead of being judged against it.
+          speed_unknown_[j] = feedback_gap_[j];
+          feedback_gap_[j] = false;
           // Stuck: exact zero steps right after a step of a moving joint.
           if (total == 0) {
             if (zero_run_[j] == 0u)
@@ -752,6 +760,7 @@ class Controller {
   std::array<std::uint32_t, kNumJoints> glitch_run_{};
   std::array<std::uint32_t, kNumJoints> since_accepted_{};  // coasted ticks per joint
   std::array<bool, kNumJoints> speed_unknown_{};  // re-referenced after a gap, no speed yet
+  std::array<bool, kNumJoints> feedback_gap_{};   // coasted for missing feedback since accepted
   std::array<std::uint32_t, kNumJoints> zero_run_{};
   std::array<std::int32_t, kNumJoints> moving_step_{};
   bool first_read_done_ = false;
