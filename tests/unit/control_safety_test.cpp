@@ -3,7 +3,10 @@
 // CAN codec; fault injection over the plant in tests/sim.)
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -29,19 +32,24 @@ JointVec<double> pose() {
 
 struct Rig {
   const robot::Description& desc = robot::nominal();
-  robot::RneaModel<double> model = robot::make_rnea_model<double>(desc);
+  robot::RneaModel<double> model;
   control::ControllerConfig<double> cfg;
   control::Controller<double> ctrl;
   sim::RigidPlant plant{desc, 2};
   hal::InProcessHal hal;
   std::uint32_t tick = 0;
   JointVec<double> last_cmd = JointVec<double>::Zero();
-  double max_rate_excess = 0.0;  // > 0: a command stepped more than its rate limit
-  bool power_on = false;         // the last tick's TickOutput::power_stage_on
+  JointVec<double> prev_cmd = JointVec<double>::Zero();  // the command before the last tick
+  double max_rate_excess = 0.0;     // > 0: a command stepped more than its rate limit
+  bool power_on = false;            // the last tick's TickOutput::power_stage_on
+  control::TickOutput<double> out;  // the last tick's output, as the HAL gets it
 
-  // zero_j1: the J1 counter value at joint angle 0 (the others read 0 there).
-  explicit Rig(Method m = Method::kComplete, std::int64_t zero_j1 = 0)
-      : cfg(make_cfg(m, zero_j1)), ctrl(cfg, model) {
+  // zero_j1: the J1 counter value at joint angle 0 (the others read 0 there); the controller's
+  // model is the nominal one unless given.
+  explicit Rig(Method m = Method::kComplete, std::int64_t zero_j1 = 0,
+               const robot::RneaModel<double>& controller_model =
+                   robot::make_rnea_model<double>(robot::nominal()))
+      : model(controller_model), cfg(make_cfg(m, zero_j1)), ctrl(cfg, model) {
     plant.reset(pose());
   }
   static control::ControllerConfig<double> make_cfg(Method m, std::int64_t zero_j1) {
@@ -60,7 +68,8 @@ struct Rig {
   // One tick with the given input; the plant feels the torque only with the power stage on.
   const control::ControllerStatus<double>& step(control::TickInput in, bool advance = true) {
     in.tick = tick++;
-    const auto& out = ctrl.tick(in, hal);
+    prev_cmd = ctrl.status().torque.command;
+    out = ctrl.tick(in, hal);
     JointVec<double> tau = JointVec<double>::Zero();
     for (std::size_t j = 0; j < kNumJoints; ++j) {
       const auto i = static_cast<Eigen::Index>(j);
@@ -90,8 +99,187 @@ struct Rig {
     for (int i = 0; i < ticks; ++i)
       step();
   }
+  // One tick on the feedback of the arm at q, put there by whatever moves it (the plant is not
+  // stepped): the measured motion is exactly the test's.
+  const control::ControllerStatus<double>& feed(const JointVec<double>& q,
+                                                control::TickInput in = {}) {
+    plant.reset(q);
+    in.encoder_raw = raw();
+    return step(in, false);
+  }
+  // Boots, enables and holds at q on its feedback, no fault.
+  void hold_at(const JointVec<double>& q, int ticks = 20) {
+    feed(q);
+    ASSERT_EQ(ctrl.enable(), Refusal::kNone);
+    for (int i = 0; i < ticks; ++i)
+      feed(q);
+    ASSERT_EQ(ctrl.state(), State::kHolding);
+    ASSERT_EQ(ctrl.status().fault_history, 0u);
+  }
   bool has(Fault f) const { return (ctrl.status().faults & control::bits(f)) != 0u; }
 };
+
+// The joint angle the encoder gives for the arm at q_rad: q rounded to a motor count, as the
+// plant's counters (zero offset 0) read it — what the controller can know of q.
+double counted_rad(std::size_t j, double q_rad) {
+  const robot::Drive& d = robot::nominal().drives[j];
+  const double counts = q_rad * d.gear_ratio * d.encoder_counts_per_rev / (2.0 * M_PI);
+  return static_cast<double>(std::llround(counts)) * (2.0 * M_PI) /
+         (d.gear_ratio * d.encoder_counts_per_rev);
+}
+
+// Plausible measured motion of one joint, as an outside force would move the arm: the speed
+// changes by at most accel·T a tick (inside the encoder check's allowance of four times the
+// planning acceleration), and comes to rest through halving steps: a counter that stops dead
+// from stuck_velocity_rad_s or more is a stuck encoder (kEncoderInvalid), and a stop at
+// 50 rad/s² would end on a step of just that speed.
+struct Motion {
+  JointVec<double> q;
+  std::size_t joint = 0;
+  double accel_rad_s2 = 50.0;
+  double v_rad_s = 0.0;
+  void step(double v_target_rad_s) {
+    const double dv = accel_rad_s2 * kTick_s;
+    if (v_target_rad_s == 0.0 && std::abs(v_rad_s) <= 2.0 * dv) {
+      v_rad_s = std::abs(v_rad_s) < 0.01 ? 0.0 : 0.5 * v_rad_s;
+    } else {
+      v_rad_s += std::clamp(v_target_rad_s - v_rad_s, -dv, dv);
+    }
+    q(static_cast<Eigen::Index>(joint)) += v_rad_s * kTick_s;
+  }
+  double q_joint() const { return q(static_cast<Eigen::Index>(joint)); }
+};
+
+// Brings the motion to rest, a tick of feedback each.
+void come_to_rest(Rig& r, Motion& m) {
+  do {
+    m.step(0.0);
+    r.feed(m.q);
+  } while (m.v_rad_s != 0.0);
+}
+
+// The command one slew step nearer zero: a torque removal's ramp.
+double toward_zero(double prev_Nm, double rate_Nm) {
+  return prev_Nm > rate_Nm ? prev_Nm - rate_Nm : prev_Nm < -rate_Nm ? prev_Nm + rate_Nm : 0.0;
+}
+
+// Holding at pose() with J1 pushed 0.15 rad off the held point (the feedback plausible all the
+// way): the hold's PD then commands several slew steps of torque on J1, so that a removal of
+// the torque is a ramp of more than one tick — a power stage left on during it shows.
+JointVec<double> loaded_hold(Rig& r) {
+  r.hold_at(pose());
+  Motion m{pose(), 0};
+  while (m.q_joint() < pose()(0) + 0.15 - 0.003) {
+    m.step(0.5);
+    r.feed(m.q);
+  }
+  come_to_rest(r, m);
+  for (int k = 0; k < 10; ++k)
+    r.feed(m.q);
+  EXPECT_EQ(r.ctrl.state(), State::kHolding);
+  EXPECT_EQ(r.ctrl.status().fault_history, 0u);
+  EXPECT_GT(std::abs(r.ctrl.status().torque.command(0)),
+            2.0 * r.cfg.torque_rate_limit_Nm_per_tick(0))
+      << "J1 must carry more than one slew step for the test to tell the categories apart";
+  return m.q;
+}
+
+// Category 0 (docs/architecture.md, the fault table), in the tick the fault latches: that
+// fault alone, the power stage off on the TickOutput — the drive's safe torque off: no torque
+// reaches the arm whatever the command value (experiment.cpp applies the command only while
+// the stage is on, the target image writes the flag to the drive's enable output, the CAN
+// session sends "disable voltage") — and the command value on its ramp to zero (every joint,
+// or those given: a NaN found in the output stage ramps its joint in that tick, the rest
+// from the next).
+void expect_category0_latched(const Rig& r, Fault f, std::uint8_t ramping_mask = 0x3F) {
+  const auto& st = r.ctrl.status();
+  EXPECT_EQ(st.state, State::kFault);
+  EXPECT_EQ(st.faults, control::bits(f)) << "that fault alone";
+  EXPECT_TRUE(st.fault_torque_off);
+  EXPECT_FALSE(r.out.power_stage_on) << "category 0: the power stage off in the latch tick";
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    const auto i = static_cast<Eigen::Index>(j);
+    EXPECT_EQ(r.out.motor_torque_Nm[j], st.torque.command(i) / r.cfg.gear_ratio(i));
+    if (((ramping_mask >> j) & 1u) != 0u) {
+      EXPECT_EQ(st.torque.command(i),
+                toward_zero(r.prev_cmd(i), r.cfg.torque_rate_limit_Nm_per_tick(i)))
+          << "joint " << j + 1;
+    }
+  }
+}
+
+// Category 0 after the latch tick: the power stage stays off while the command ramps to zero
+// at the slew rate (a quarter of the peak: four ticks at most) and after.
+template <typename Tick>
+void expect_category0_after(Rig& r, Tick&& tick) {
+  for (int k = 1; k <= 8; ++k) {
+    tick();
+    const auto& st = r.ctrl.status();
+    EXPECT_FALSE(r.out.power_stage_on) << "tick " << k << " after the latch";
+    EXPECT_TRUE(st.fault_torque_off);
+    for (Eigen::Index i = 0; i < static_cast<Eigen::Index>(kNumJoints); ++i) {
+      EXPECT_EQ(st.torque.command(i),
+                toward_zero(r.prev_cmd(i), r.cfg.torque_rate_limit_Nm_per_tick(i)))
+          << "joint " << i + 1 << ", tick " << k << " after the latch";
+    }
+    if (k >= 4) {
+      EXPECT_TRUE(st.torque.command.isZero(0.0)) << "tick " << k << " after the latch";
+    }
+  }
+}
+
+// Category 1 (docs/architecture.md, the fault table), called in the tick the fault latched:
+// that fault alone, the power stage on, and a controlled hold — G(q) on the measured state and
+// PD to the position at the latch — for fault_hold_ticks from the latch tick on. Then, if the
+// cause persists, the torque comes off: the command ramps to zero at the slew rate with the
+// power stage still on, then the stage goes off; without a cause the hold goes on.
+template <typename Tick>
+void expect_category1(Rig& r, Fault f, bool cause_persists, Tick&& tick, int min_ramp_ticks = 0) {
+  const auto& st = r.ctrl.status();
+  ASSERT_EQ(st.state, State::kFault);
+  ASSERT_EQ(st.faults, control::bits(f)) << "that fault alone";
+  EXPECT_TRUE(r.out.power_stage_on) << "category 1: the power stage stays on";
+  EXPECT_FALSE(st.fault_torque_off);
+  const JointVec<double> q_latch = st.q_rad;
+  robot::RneaData<double> data;
+  for (std::uint32_t k = 1; k < r.cfg.fault_hold_ticks; ++k) {
+    tick();
+    ASSERT_EQ(st.faults, control::bits(f)) << "hold tick " << k;
+    ASSERT_TRUE(r.out.power_stage_on) << "hold tick " << k;
+    ASSERT_FALSE(st.fault_torque_off) << "hold tick " << k;
+    const JointVec<double> g = robot::gravity(r.model, data, st.q_rad);
+    ASSERT_LT((st.torque.gravity - g).cwiseAbs().maxCoeff(), 1e-9) << "hold tick " << k;
+    ASSERT_LT((st.error_rad - (q_latch - st.q_rad)).cwiseAbs().maxCoeff(), 1e-9)
+        << "PD to the position at the latch, hold tick " << k;
+  }
+  tick();  // fault_hold_ticks after the latch
+  EXPECT_EQ(st.fault_torque_off, cause_persists) << "torque off exactly when the cause persists";
+  if (!cause_persists) {
+    for (int k = 0; k < 300; ++k) {
+      tick();
+      ASSERT_TRUE(r.out.power_stage_on) << k << " ticks after the hold time";
+      ASSERT_FALSE(st.fault_torque_off) << k << " ticks after the hold time";
+    }
+    return;
+  }
+  ASSERT_FALSE(r.prev_cmd.isZero(0.0)) << "the hold had torque to ramp down";
+  int ramp_ticks = 0;
+  for (int k = 0; k < 8; ++k) {
+    for (Eigen::Index i = 0; i < static_cast<Eigen::Index>(kNumJoints); ++i) {
+      EXPECT_EQ(st.torque.command(i),
+                toward_zero(r.prev_cmd(i), r.cfg.torque_rate_limit_Nm_per_tick(i)))
+          << "joint " << i + 1 << ", ramp tick " << k;
+    }
+    EXPECT_EQ(r.out.power_stage_on, !st.torque.command.isZero(0.0))
+        << "on while the command ramps, off once it is zero; ramp tick " << k;
+    if (!st.torque.command.isZero(0.0))
+      ++ramp_ticks;
+    tick();
+  }
+  EXPECT_GE(ramp_ticks, min_ramp_ticks);
+  EXPECT_LE(ramp_ticks, 3) << "a quarter of the peak a tick: zero in the fourth at the latest";
+  EXPECT_FALSE(r.out.power_stage_on);
+}
 
 }  // namespace
 
@@ -149,7 +337,9 @@ TEST(Safety, WatchdogHoldsTheArmThenRemovesTorqueIfTheCausePersists) {
   }
   EXPECT_TRUE(r.has(Fault::kWatchdog));
   EXPECT_EQ(r.ctrl.state(), State::kFault);
-  EXPECT_LE(drift, 0.01);
+  // Held on the estimate frozen at the latch: 1.7e-5 rad measured, bound with a margin of 3.
+  std::printf("[safety] watchdog hold: drift %.2e rad until torque off\n", drift);
+  EXPECT_LE(drift, 5e-5);
   EXPECT_EQ(ticks, static_cast<int>(r.cfg.watchdog_ticks + 1 + r.cfg.fault_hold_ticks));
   EXPECT_EQ(r.ctrl.clear_fault(), Refusal::kCauseActive) << "feedback still missing";
   for (int i = 0; i < 10; ++i)
@@ -187,7 +377,9 @@ TEST(Safety, HoldEndsInTorqueOffOnlyWhileFeedbackIsMissingBeyondItsTolerance) {
   }
   EXPECT_EQ(r.ctrl.state(), State::kFault) << "latched until an explicit clear";
   EXPECT_TRUE(r.power_on);
-  EXPECT_LE(drift, 0.01);
+  // Held on the feedback that comes: 2.5e-7 rad measured, bound with a margin of 4.
+  std::printf("[safety] hold on lossy feedback: drift %.2e rad\n", drift);
+  EXPECT_LE(drift, 1e-6);
   // Feedback gone again for good (the loop's last tick was already a late one): torque off once
   // it is missing beyond the tolerance.
   std::uint32_t ticks = 1;
@@ -231,23 +423,79 @@ TEST(Safety, EncoderSpikeIsRejectedWithoutADerivativeSpike) {
   }
 }
 
-TEST(Safety, PersistentEncoderJumpLatchesWithinTwoTicks) {
+// Two implausible readings in a row: the first is rejected and coasted over, the second
+// latches kEncoderInvalid — category 0 on that tick's output.
+TEST(Safety, PersistentEncoderJumpLatchesInTheSecondTickWithCategory0) {
   Rig r(Method::kGravity);
-  r.enable_and_settle();
-  int ticks = 0;
-  while (r.ctrl.state() == State::kHolding && ticks < 10) {
-    control::TickInput in;
+  const JointVec<double> q = loaded_hold(r);
+  control::TickInput in;
+  auto jumped = [&] {
+    r.plant.reset(q);
     in.encoder_raw = r.raw();
     in.encoder_raw[2] += 200'000u;  // the counter jumped and stays off
-    r.step(in);
-    ++ticks;
-  }
-  EXPECT_EQ(ticks, 2);
-  EXPECT_TRUE(r.has(Fault::kEncoderInvalid));
-  EXPECT_FALSE(r.hal.power_stage_on) << "category 0: torque off at once";
+    r.step(in, false);
+  };
+  jumped();
+  EXPECT_EQ(r.ctrl.state(), State::kHolding) << "one implausible reading is coasted over";
+  EXPECT_TRUE(r.out.power_stage_on);
+  jumped();
+  expect_category0_latched(r, Fault::kEncoderInvalid);
+  expect_category0_after(r, jumped);
 }
 
-TEST(Safety, StuckEncoderOnAMovingJointLatchesWithinTwoTicks) {
+// The encoder interface reports a read error: category 0 in that very tick; the fault stays
+// latched when the reads work again, and clears only by command.
+TEST(Safety, EncoderReadErrorIsCategory0InItsTick) {
+  Rig r(Method::kGravity);
+  const JointVec<double> q = loaded_hold(r);
+  control::TickInput bad;
+  bad.encoder_read_ok = false;
+  r.feed(q, bad);
+  expect_category0_latched(r, Fault::kEncoderInvalid);
+  expect_category0_after(r, [&] { r.feed(q, bad); });
+  EXPECT_EQ(r.ctrl.clear_fault(), Refusal::kCauseActive) << "the read still fails";
+  r.feed(q);
+  EXPECT_EQ(r.ctrl.state(), State::kFault);
+  EXPECT_FALSE(r.out.power_stage_on);
+  EXPECT_EQ(r.ctrl.clear_fault(), Refusal::kNone);
+  EXPECT_EQ(r.ctrl.state(), State::kDisabled);
+}
+
+// A counter that stops dead while its joint moves (J4 at 0.5 rad/s): stuck, flagged in the
+// second repeated reading, category 0 in that tick.
+TEST(Safety, StuckCounterOfAMovingJointIsCategory0InTheSecondRepeatedReading) {
+  Rig r(Method::kGravity);
+  const JointVec<double> q = loaded_hold(r);
+  Motion m{q, 3};
+  for (int k = 0; k < 40; ++k) {
+    m.step(0.5);
+    r.feed(m.q);
+  }
+  ASSERT_EQ(r.ctrl.state(), State::kHolding);
+  ASSERT_EQ(r.ctrl.status().fault_history, 0u);
+  r.feed(m.q);  // the first repeated reading: a plausible stop
+  EXPECT_EQ(r.ctrl.state(), State::kHolding);
+  r.feed(m.q);
+  expect_category0_latched(r, Fault::kEncoderInvalid);
+  expect_category0_after(r, [&] { r.feed(m.q); });
+}
+
+// A NaN reaching the torque sum (a corrupt friction parameter, evaluated only by the complete
+// method): kNonFinite in the tick the switch to complete first evaluates it, category 0 there.
+TEST(Safety, NonFiniteTorqueIsCategory0InItsTick) {
+  robot::RneaModel<double> bad = robot::make_rnea_model<double>(robot::nominal());
+  bad.viscous_Nms_per_rad(0) = std::numeric_limits<double>::quiet_NaN();
+  Rig r(Method::kGravity, 0, bad);
+  const JointVec<double> q = loaded_hold(r);  // gravity alone: the NaN is never evaluated
+  ASSERT_EQ(r.ctrl.set_method(Method::kComplete), Refusal::kNone);
+  r.feed(q);
+  // J1's sum is the NaN: replaced by zero and ramped in this tick; the other joints' commands
+  // of this tick were already taken, they ramp from the next (the power stage is off anyway).
+  expect_category0_latched(r, Fault::kNonFinite, 0x01);
+  expect_category0_after(r, [&] { r.feed(q); });
+}
+
+TEST(Safety, StuckEncoderOnAMovingJointLatchesInTheSecondRepeatedReading) {
   Rig r(Method::kComplete);
   r.enable_and_settle();
   // Move joint 1 at constant speed (a ramp of points).
@@ -278,8 +526,10 @@ TEST(Safety, StuckEncoderOnAMovingJointLatchesWithinTwoTicks) {
     r.step(in);
     ++ticks;
   }
-  EXPECT_LE(ticks, 3);  // the first frozen reading is still a plausible step
-  EXPECT_TRUE(r.has(Fault::kEncoderInvalid));
+  // The plant moved after the last tick: the loop's first reading is a fresh step, the second
+  // repeats it (a plausible stop), the third is the second repeated reading: stuck.
+  EXPECT_EQ(ticks, 3);
+  EXPECT_EQ(r.ctrl.status().faults, control::bits(Fault::kEncoderInvalid));
 }
 
 // A gap beyond the watchdog while J1 moves, during which the joint stops (the drive's quick
@@ -420,19 +670,312 @@ TEST(Safety, QueuedPointsBreakingAnyLimitAreRefusedOnEveryJoint) {
   }
 }
 
-TEST(Safety, MeasuredPositionBeyondTable1Latches) {
+// ---- Limits on the measured state: the arm pushed past each bound with plausible feedback, so
+// that nothing but the limit under test can trip, latched in the tick the measured value first
+// passes its bound. ----
+
+// Pushes joint j from where the rig holds at 0.5 rad/s in `side`'s sense until the measured
+// angle passes `bound` (a tick each), checking every tick before: no fault, still holding.
+// Returns with the tick that passed it just run; `passed` tells whether it did.
+void push_past(Rig& r, Motion& m, int side, double bound, bool& passed) {
+  passed = false;
+  for (int k = 0; k < 2000 && !passed; ++k) {
+    m.step(side * 0.5);
+    const double q_meas = counted_rad(m.joint, m.q_joint());
+    passed = side < 0 ? q_meas < bound : q_meas > bound;
+    // 1 µrad clear of the bound: the tick is unambiguous despite the Q3.28 rounding.
+    ASSERT_GT(std::abs(q_meas - bound), 1e-6) << "move the start: the bound is hit too closely";
+    r.feed(m.q);
+    if (!passed) {
+      ASSERT_EQ(r.ctrl.state(), State::kHolding) << "tick " << k << ", measured " << q_meas;
+      ASSERT_EQ(r.ctrl.status().fault_history, 0u) << "tick " << k << ", measured " << q_meas;
+    }
+  }
+}
+
+// Measured position beyond Table 1 ± position_margin_rad (2°), every joint and side: the arm
+// pushed smoothly past the bound from a hold 0.01 rad inside Table 1 latches kPositionLimit
+// alone in the tick the measured angle first passes it; clear-fault is refused while the
+// joint is outside, accepted once it is back inside.
+TEST(Safety, MeasuredPositionPastTheLimitLatchesThePositionLimitAloneOnEveryJointAndSide) {
+  const robot::Description& d = robot::nominal();
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    for (const int side : {-1, 1}) {
+      SCOPED_TRACE(::testing::Message() << "joint " << j + 1 << (side < 0 ? " min" : " max"));
+      Rig r(Method::kGravity);
+      const auto i = static_cast<Eigen::Index>(j);
+      EXPECT_EQ(r.cfg.position_margin_rad(i), 0.035);
+      const double edge = side < 0 ? d.q_min_rad(i) : d.q_max_rad(i);
+      const double bound = edge + side * r.cfg.position_margin_rad(i);
+      JointVec<double> q = pose();
+      q(i) = edge - side * 0.01;
+      r.hold_at(q);
+      Motion m{q, j};
+      bool passed = false;
+      ASSERT_NO_FATAL_FAILURE(push_past(r, m, side, bound, passed));
+      ASSERT_TRUE(passed);
+      EXPECT_EQ(r.ctrl.state(), State::kFault);
+      EXPECT_EQ(r.ctrl.status().faults, control::bits(Fault::kPositionLimit));
+      come_to_rest(r, m);  // outside still
+      EXPECT_EQ(r.ctrl.status().fault_history, control::bits(Fault::kPositionLimit));
+      EXPECT_EQ(r.ctrl.clear_fault(), Refusal::kCauseActive) << "the joint is outside";
+      EXPECT_EQ(r.ctrl.state(), State::kFault);
+      // Back inside Table 1 (pushed back the other way), at rest there.
+      while (side * (counted_rad(j, m.q_joint()) - edge) > -0.005) {
+        m.step(-side * 0.5);
+        r.feed(m.q);
+      }
+      come_to_rest(r, m);
+      EXPECT_EQ(r.ctrl.status().fault_history, control::bits(Fault::kPositionLimit));
+      EXPECT_EQ(r.ctrl.clear_fault(), Refusal::kNone) << "back inside";
+      EXPECT_EQ(r.ctrl.state(), State::kDisabled);
+    }
+  }
+}
+
+// Measured speed above max_velocity_rad_s (1.2·q̇_max), every joint and sense: the joint
+// accelerated at 1000 rad/s² (within the encoder check) from a hold latches kVelocityLimit
+// alone in the tick the measured speed first exceeds it. The fault has no lasting cause (the
+// fault table): clear-fault is accepted once the joint is at rest again.
+TEST(Safety, MeasuredSpeedAboveTheLimitLatchesTheVelocityLimitAloneOnEveryJointAndSense) {
+  const robot::Description& d = robot::nominal();
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    for (const int sense : {-1, 1}) {
+      SCOPED_TRACE(::testing::Message() << "joint " << j + 1 << (sense < 0 ? " -" : " +"));
+      Rig r(Method::kGravity);
+      const auto i = static_cast<Eigen::Index>(j);
+      const double limit = r.cfg.max_velocity_rad_s(i);
+      EXPECT_EQ(limit, 1.2 * d.qd_max_rad_s(i));
+      r.hold_at(pose());
+      Motion m{pose(), j, 1000.0};
+      bool passed = false;
+      for (int k = 0; k < 100 && !passed; ++k) {
+        const double before = counted_rad(j, m.q_joint());
+        m.step(sense * 2.0 * limit);
+        const double v_meas = (counted_rad(j, m.q_joint()) - before) / kTick_s;
+        passed = std::abs(v_meas) > limit;
+        ASSERT_GT(std::abs(std::abs(v_meas) - limit), 1e-3) << "the bound is hit too closely";
+        r.feed(m.q);
+        if (!passed) {
+          ASSERT_EQ(r.ctrl.state(), State::kHolding) << "tick " << k << ", speed " << v_meas;
+          ASSERT_EQ(r.ctrl.status().fault_history, 0u) << "tick " << k << ", speed " << v_meas;
+        }
+      }
+      ASSERT_TRUE(passed);
+      EXPECT_EQ(r.ctrl.state(), State::kFault);
+      EXPECT_EQ(r.ctrl.status().faults, control::bits(Fault::kVelocityLimit));
+      come_to_rest(r, m);
+      EXPECT_EQ(r.ctrl.status().fault_history, control::bits(Fault::kVelocityLimit));
+      EXPECT_EQ(r.ctrl.clear_fault(), Refusal::kNone);
+      EXPECT_EQ(r.ctrl.state(), State::kDisabled);
+    }
+  }
+}
+
+// Following error |q* − q| above max_following_error_rad (0.2 rad, docs/reliability.md), every
+// joint and sign: the arm pushed away from its hold at 0.5 rad/s latches kFollowingError alone
+// in the tick the error first exceeds the bound.
+TEST(Safety, FollowingErrorLatchesAloneInTheTickItPassesItsBoundOnEveryJointAndSign) {
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    for (const int sign : {-1, 1}) {
+      SCOPED_TRACE(::testing::Message() << "joint " << j + 1 << (sign < 0 ? " -" : " +"));
+      Rig r(Method::kGravity);
+      const auto i = static_cast<Eigen::Index>(j);
+      const double bound = r.cfg.max_following_error_rad(i);
+      EXPECT_EQ(bound, 0.2);
+      r.hold_at(pose());
+      const double held = counted_rad(j, pose()(i));
+      Motion m{pose(), j};
+      // e = q* − q: the arm pushed in −sign's sense makes an error of sign `sign`.
+      bool passed = false;
+      ASSERT_NO_FATAL_FAILURE(push_past(r, m, -sign, held - sign * bound, passed));
+      ASSERT_TRUE(passed);
+      EXPECT_EQ(r.ctrl.state(), State::kFault);
+      EXPECT_EQ(r.ctrl.status().faults, control::bits(Fault::kFollowingError));
+    }
+  }
+}
+
+// ---- Category 1 (docs/architecture.md, the fault table), one test per fault: the latch
+// tick's output, the hold, and its end. ----
+
+TEST(Safety, WatchdogIsCategory1HoldThenTorqueOffWhileFeedbackStaysMissing) {
   Rig r(Method::kGravity);
-  r.enable_and_settle(10);
-  // Drag joint 5 out of its range (as a collision or a slipping gear would).
-  JointVec<double> q = r.plant.q();
-  q(4) = robot::nominal().q_min_rad(4) - 0.05;
-  r.plant.reset(q);
-  control::TickInput in;
-  in.encoder_raw = r.raw();
-  r.ctrl.clear_fault();
-  for (int i = 0; i < 3 && r.ctrl.state() != State::kFault; ++i)
-    r.step(in, false);
-  EXPECT_TRUE(r.has(Fault::kPositionLimit) || r.has(Fault::kEncoderInvalid));
+  r.hold_at(pose());
+  control::TickInput stale;
+  stale.feedback_fresh = false;
+  for (std::uint32_t k = 1; k <= r.cfg.watchdog_ticks; ++k) {
+    r.feed(pose(), stale);
+    ASSERT_EQ(r.ctrl.state(), State::kHolding) << "stale tick " << k;
+  }
+  r.feed(pose(), stale);  // T_wd + 1
+  expect_category1(r, Fault::kWatchdog, true, [&] { r.feed(pose(), stale); });
+}
+
+TEST(Safety, DriveFaultIsCategory1HoldThenTorqueOffWhileTheDriveStaysInFault) {
+  Rig r(Method::kGravity);
+  r.hold_at(pose());
+  control::TickInput drive_fault;
+  drive_fault.drive_fault = true;
+  r.feed(pose(), drive_fault);
+  // Unheld by its drive, J1 is pushed 0.1 rad off during the hold (rest to rest over 200
+  // ticks): the hold's PD then carries several slew steps, so its torque removal is a ramp
+  // with the power stage on.
+  int k = 0;
+  JointVec<double> q = pose();
+  expect_category1(
+      r, Fault::kDriveFault, true,
+      [&] {
+        if (++k <= 200)
+          q(0) = pose()(0) + 0.1 * 0.5 * (1.0 - std::cos(M_PI * k / 200.0));
+        r.feed(q, drive_fault);
+      },
+      2);
+}
+
+TEST(Safety, PositionLimitIsCategory1HoldThenTorqueOffWhileOutside) {
+  Rig r(Method::kGravity);
+  JointVec<double> q = pose();
+  const double bound = robot::nominal().q_min_rad(4) - r.cfg.position_margin_rad(4);
+  q(4) = robot::nominal().q_min_rad(4) + 0.01;
+  r.hold_at(q);
+  Motion m{q, 4};
+  bool passed = false;
+  ASSERT_NO_FATAL_FAILURE(push_past(r, m, -1, bound, passed));
+  ASSERT_TRUE(passed);
+  expect_category1(r, Fault::kPositionLimit, true, [&] {
+    m.step(0.0);  // the joint comes to rest outside
+    r.feed(m.q);
+  });
+}
+
+TEST(Safety, VelocityLimitIsCategory1HoldThatGoesOn) {
+  Rig r(Method::kGravity);
+  r.hold_at(pose());
+  Motion m{pose(), 0, 1000.0};
+  while (r.ctrl.state() == State::kHolding) {
+    m.step(2.0 * r.cfg.max_velocity_rad_s(0));
+    r.feed(m.q);
+  }
+  expect_category1(r, Fault::kVelocityLimit, false, [&] {
+    m.step(0.0);  // the joint comes to rest under the hold
+    r.feed(m.q);
+  });
+}
+
+TEST(Safety, FollowingErrorIsCategory1HoldThatGoesOn) {
+  Rig r(Method::kGravity);
+  r.hold_at(pose());
+  Motion m{pose(), 1};
+  bool passed = false;
+  ASSERT_NO_FATAL_FAILURE(
+      push_past(r, m, 1, counted_rad(1, pose()(1)) + r.cfg.max_following_error_rad(1), passed));
+  ASSERT_TRUE(passed);
+  expect_category1(r, Fault::kFollowingError, false, [&] {
+    m.step(0.0);
+    r.feed(m.q);
+  });
+}
+
+// Points queued at the held point, as a trajectory whose last point never comes: the tick
+// after the N-th point has nothing to pop.
+TEST(Safety, QueueUnderflowIsCategory1HoldThatGoesOnAtTheTickAfterTheLastPoint) {
+  Rig r(Method::kGravity);
+  r.hold_at(pose());
+  traj::QueuedPoint p;
+  ASSERT_EQ(traj::rad_to_q28(r.ctrl.status().q_rad, p.q_q28), traj::AngleStatus::kOk);
+  constexpr int kPoints = 30;
+  for (int k = 0; k < kPoints; ++k)
+    ASSERT_EQ(r.ctrl.queue().push(p), traj::RingStatus::kOk);
+  ASSERT_EQ(r.ctrl.start(), Refusal::kNone);
+  for (int k = 1; k <= kPoints; ++k) {
+    r.feed(pose());
+    ASSERT_EQ(r.ctrl.state(), State::kTracking) << "tick " << k;
+  }
+  r.feed(pose());
+  expect_category1(r, Fault::kQueueUnderflow, false, [&] { r.feed(pose()); });
+}
+
+// A queued point outside Table 1 (J3 below its minimum) is refused in the tick it is popped.
+TEST(Safety, ReferenceInvalidIsCategory1HoldThatGoesOnInTheTickThePointIsPopped) {
+  Rig r(Method::kGravity);
+  r.hold_at(pose());
+  traj::QueuedPoint p;
+  ASSERT_EQ(traj::rad_to_q28(r.ctrl.status().q_rad, p.q_q28), traj::AngleStatus::kOk);
+  constexpr int kBad = 20;  // 0-based: popped in the 21st tick after start
+  for (int k = 0; k < 40; ++k) {
+    traj::QueuedPoint pk = p;
+    if (k == kBad) {
+      JointVec<double> q = r.ctrl.status().q_rad;
+      q(2) = robot::nominal().q_min_rad(2) - 0.01;
+      ASSERT_EQ(traj::rad_to_q28(q, pk.q_q28), traj::AngleStatus::kOk);
+    }
+    pk.last = k == 39;
+    ASSERT_EQ(r.ctrl.queue().push(pk), traj::RingStatus::kOk);
+  }
+  ASSERT_EQ(r.ctrl.start(), Refusal::kNone);
+  for (int k = 1; k <= kBad; ++k) {
+    r.feed(pose());
+    ASSERT_EQ(r.ctrl.state(), State::kTracking) << "tick " << k;
+  }
+  r.feed(pose());
+  expect_category1(r, Fault::kReferenceInvalid, false, [&] { r.feed(pose()); });
+}
+
+// ---- Slew limit ----
+
+// A gain change while holding takes effect at once (the fault table: set gains accepted in
+// holding): with J1 and J2 held 0.12 rad off their held points, switching from zero gains to
+// the placed ones steps the PD demand by Kp·e (down on J1, up on J2). The command moves
+// towards it by exactly the documented slew bound — a quarter of the peak joint torque — a
+// tick, counted, until it is within one step, then lands on the demand.
+TEST(Safety, ATorqueStepIsSlewedByExactlyAQuarterOfThePeakATick) {
+  Rig r(Method::kGravity);
+  const control::Gains<double> placed = r.cfg.gains;
+  r.hold_at(pose());
+  ASSERT_EQ(r.ctrl.set_gains(control::Gains<double>{}), Refusal::kNone);  // no PD while pushed
+  JointVec<double> q = pose();
+  for (int k = 1; k <= 200; ++k) {  // rest to rest over 200 ticks: a cosine blend
+    const double s = 0.5 * (1.0 - std::cos(M_PI * k / 200.0));
+    q(0) = pose()(0) + 0.12 * s;
+    q(1) = pose()(1) - 0.12 * s;
+    r.feed(q);
+  }
+  for (int k = 0; k < 5; ++k)
+    r.feed(q);
+  ASSERT_EQ(r.ctrl.state(), State::kHolding);
+  ASSERT_EQ(r.ctrl.status().fault_history, 0u);
+  ASSERT_EQ(r.ctrl.set_gains(placed), Refusal::kNone);
+  const std::uint32_t limited_before = r.ctrl.status().rate_limited_ticks;
+  std::array<int, 2> slewed{};
+  std::array<double, 2> demand{};
+  for (int k = 0; k < 10; ++k) {
+    const auto& st = r.feed(q);
+    if (k == 0) {
+      EXPECT_LT(st.torque.command(0), r.prev_cmd(0)) << "J1 pushed up: its command steps down";
+      EXPECT_GT(st.torque.command(1), r.prev_cmd(1)) << "J2 pushed down: its command steps up";
+    }
+    for (Eigen::Index i = 0; i < 2; ++i) {
+      const auto& dr = robot::nominal().drives[static_cast<std::size_t>(i)];
+      const double rate = 0.25 * dr.peak_joint_torque_Nm();  // docs/architecture.md, Output
+      demand[i] = std::clamp(st.torque.pd(i) + st.torque.gravity(i), -dr.peak_joint_torque_Nm(),
+                             dr.peak_joint_torque_Nm());
+      const double step = st.torque.command(i) - r.prev_cmd(i);
+      const double wanted = demand[i] - r.prev_cmd(i);
+      if (std::abs(wanted) > rate) {
+        EXPECT_NEAR(step, std::copysign(rate, wanted), 1e-9 * rate)
+            << "joint " << i + 1 << ", tick " << k << " after the gain change";
+        ++slewed[static_cast<std::size_t>(i)];
+      } else {
+        EXPECT_EQ(st.torque.command(i), demand[i]) << "joint " << i + 1 << ", tick " << k;
+      }
+    }
+  }
+  EXPECT_GE(slewed[0], 2) << "the step was several slew bounds";
+  EXPECT_GE(slewed[1], 2);
+  EXPECT_EQ(r.ctrl.status().rate_limited_ticks - limited_before,
+            static_cast<std::uint32_t>(std::max(slewed[0], slewed[1])));
+  EXPECT_LE(r.max_rate_excess, 1e-9);
 }
 
 TEST(Safety, TorqueCommandsNeverStepMoreThanTheRateLimit) {
