@@ -169,6 +169,13 @@ case "$HIL_SCENARIO" in
     # causes it runs above the firmware (SCHED_FIFO 70), else the busy real-time firmware
     # delays it until after its run.
     [ -n "$dev" ] && chrt -f -p 70 $$ > /dev/null
+    # It must hit a running firmware: under load both programs can take seconds to start (the
+    # drive's first heartbeat, the firmware's wait for it), so the schedule starts at the first
+    # SYNC on the bus, not at a fixed time after the launch.
+    if ! timeout 60 candump -n 1 "$ifname,080:7FF" > /dev/null 2>&1; then
+      say "no SYNC within 60 s"
+    fi
+    say "first SYNC seen"
     sleep 1.5; ip link set "$ifname" down; say "link down"
     sleep 0.5; ip link set "$ifname" up; say "link up"
     sleep 0.5; ip link del dev "$ifname"; say "link deleted"

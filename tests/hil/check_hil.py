@@ -83,9 +83,11 @@ def same_bytes(a, b):
 
 
 def csv_rows(path):
+    """Header and rows of a numeric CSV; '#' lines (a data file's payload line) are not rows."""
     with open(path) as f:
-        head = f.readline().strip().split(",")
-        return head, [[float(x) for x in line.split(",")] for line in f if line.strip()]
+        lines = [line for line in f if line.strip() and not line.startswith("#")]
+    head = lines[0].strip().split(",")
+    return head, [[float(x) for x in line.split(",")] for line in lines[1:]]
 
 
 def run_tool(args, name):
