@@ -79,7 +79,13 @@ class JointEncoder {
 
   // Joint angle in Q3.28 (exact to the calibration's rounding; ±8 rad range).
   std::int64_t angle_q28(const EncoderCalibration& c) const {
-    const std::int64_t rel = (position_counts_ - c.zero_counts) * c.direction;
+    // rel·scale must stay inside int64 (scale < 2^30): 2^33 counts are hundreds of joint turns,
+    // far beyond any joint's range, so an estimate run beyond them (readings with no plausible
+    // step to judge them by, e.g. after gaps) reads as a position beyond the limits
+    // (kPositionLimit latches), never as an overflow.
+    constexpr std::int64_t kMaxRel = (std::int64_t{1} << 33) - 1;
+    std::int64_t rel = (position_counts_ - c.zero_counts) * c.direction;
+    rel = rel > kMaxRel ? kMaxRel : (rel < -kMaxRel ? -kMaxRel : rel);
     // Arithmetic shift of a possibly negative product: round toward −inf, same for all joints.
     return (rel * c.scale) >> c.shift;
   }
