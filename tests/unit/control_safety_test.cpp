@@ -532,16 +532,11 @@ TEST(Safety, StuckEncoderOnAMovingJointLatchesInTheSecondRepeatedReading) {
   EXPECT_EQ(r.ctrl.status().faults, control::bits(Fault::kEncoderInvalid));
 }
 
-// A gap beyond the watchdog while J1 moves, during which the joint stops (the drive's quick
-// stop holds it): the true readings after the gap must not be taken for glitches — no
-// kEncoderInvalid (category 0 would drop the arm), the watchdog alone, latched at T_wd + 1.
-// Seen over vcan: the reading after the re-reference was judged against the gap's mean speed.
-TEST(Safety, TrueReadingsAfterAGapBeyondTheWatchdogAreNotAnEncoderFault) {
-  Rig r(Method::kComplete);
-  r.enable_and_settle();
-  JointVec<double> q = pose();
+// J1 speeds up at 5 rad/s² to 1.5 rad/s, then keeps it: `push(r, n)` queues the next n points.
+struct J1Ramp {
+  JointVec<double> q;
   double v_rad_s = 0.0;
-  auto push_ramp = [&](int n) {  // J1 speeds up at 5 rad/s² to 1.5 rad/s, then keeps it
+  void push(Rig& r, int n) {
     for (int k = 0; k < n; ++k) {
       traj::QueuedPoint p;
       v_rad_s = std::min(1.5, v_rad_s + 5.0 * kTick_s);
@@ -549,7 +544,18 @@ TEST(Safety, TrueReadingsAfterAGapBeyondTheWatchdogAreNotAnEncoderFault) {
       ASSERT_EQ(traj::rad_to_q28(q, p.q_q28), traj::AngleStatus::kOk);
       ASSERT_EQ(r.ctrl.queue().push(p), traj::RingStatus::kOk);
     }
-  };
+  }
+};
+
+// A gap beyond the watchdog while J1 moves, during which the joint stops (the drive's quick
+// stop holds it): the true readings after the gap must not be taken for glitches — no
+// kEncoderInvalid (category 0 would drop the arm), the watchdog alone, latched at T_wd + 1.
+// Seen over vcan: the reading after the re-reference was judged against the gap's mean speed.
+TEST(Safety, TrueReadingsAfterAGapBeyondTheWatchdogAreNotAnEncoderFault) {
+  Rig r(Method::kComplete);
+  r.enable_and_settle();
+  J1Ramp ramp{pose()};
+  auto push_ramp = [&](int n) { ramp.push(r, n); };
   push_ramp(1);
   ASSERT_EQ(r.ctrl.start(), Refusal::kNone);
   push_ramp(100);  // 100 ticks ahead, also through the gap
@@ -592,17 +598,8 @@ TEST(Safety, TrueReadingsAfterAGapBeyondTheWatchdogAreNotAnEncoderFault) {
 TEST(Safety, ACorrectionAfterACoastedGapIsNotSpeed) {
   Rig r(Method::kComplete);
   r.enable_and_settle();
-  JointVec<double> q = pose();
-  double v_rad_s = 0.0;
-  auto push_ramp = [&](int n) {  // J1 speeds up at 5 rad/s² to 1.5 rad/s, then keeps it
-    for (int k = 0; k < n; ++k) {
-      traj::QueuedPoint p;
-      v_rad_s = std::min(1.5, v_rad_s + 5.0 * kTick_s);
-      q(0) += v_rad_s * kTick_s;
-      ASSERT_EQ(traj::rad_to_q28(q, p.q_q28), traj::AngleStatus::kOk);
-      ASSERT_EQ(r.ctrl.queue().push(p), traj::RingStatus::kOk);
-    }
-  };
+  J1Ramp ramp{pose()};
+  auto push_ramp = [&](int n) { ramp.push(r, n); };
   push_ramp(1);
   ASSERT_EQ(r.ctrl.start(), Refusal::kNone);
   push_ramp(100);
