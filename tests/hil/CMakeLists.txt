@@ -1,7 +1,9 @@
 # hil: the two CAN programs (ffdrive-fw, ffdrive-plant) over SocketCAN vcan — inside User-Mode
 # Linux when the kernel has no CAN (scripts/hil-run.sh, docs/hil.md). Each test boots its own UML;
 # they share one lock so that the real-time run has the machine to itself. Exit 77 = skipped
-# (no vcan and no UML). Not in sanitizer trees: ASan's shadow mappings and the real-time run
+# (no vcan and no UML). TIMEOUT 900 s lies above the runner's 600 s cap on UML, so a stuck run
+# ends in the runner with its log (beside builds at load 10, hil.can_ident took over 300 s).
+# Not in sanitizer trees: ASan's shadow mappings and the real-time run
 # do not belong inside UML.
 if(FFDRIVE_SANITIZE)
   return()
@@ -12,7 +14,7 @@ foreach(scenario lockstep client realtime ifdown ident errframes stuck blocked)
   add_test(NAME ${name}
            COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/hil_test.sh ${scenario}
                    $<TARGET_FILE_DIR:ffdrive-fw> ${CMAKE_CURRENT_BINARY_DIR}/${scenario})
-  set_tests_properties(${name} PROPERTIES LABELS hil TIMEOUT 300 SKIP_RETURN_CODE 77
+  set_tests_properties(${name} PROPERTIES LABELS hil TIMEOUT 900 SKIP_RETURN_CODE 77
                                           RESOURCE_LOCK ffdrive_hil_uml)
 endforeach()
 
@@ -43,7 +45,7 @@ function(ffdrive_hil_fault name args counters)
   set(test ${FFDRIVE_TEST_PREFIX}hil.can_${name})
   add_test(NAME ${test} COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/fault_hil.sh ${bin}
                                 ${CMAKE_CURRENT_BINARY_DIR}/${name} ${counters})
-  set_tests_properties(${test} PROPERTIES LABELS hil TIMEOUT 300 SKIP_RETURN_CODE 77
+  set_tests_properties(${test} PROPERTIES LABELS hil TIMEOUT 900 SKIP_RETURN_CODE 77
                                           RESOURCE_LOCK ffdrive_hil_uml)
 endfunction()
 
