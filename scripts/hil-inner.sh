@@ -172,10 +172,11 @@ case "$HIL_SCENARIO" in
     # It must hit a running firmware: under load both programs can take seconds to start (the
     # drive's first heartbeat, the firmware's wait for it), so the schedule starts at the first
     # SYNC on the bus, not at a fixed time after the launch.
-    if ! timeout 60 candump -n 1 "$ifname,080:7FF" > /dev/null 2>&1; then
+    if timeout 60 candump -n 1 "$ifname,080:7FF" > /dev/null 2>&1; then
+      say "first SYNC seen"
+    else
       say "no SYNC within 60 s"
     fi
-    say "first SYNC seen"
     sleep 1.5; ip link set "$ifname" down; say "link down"
     sleep 0.5; ip link set "$ifname" up; say "link up"
     sleep 0.5; ip link del dev "$ifname"; say "link deleted"

@@ -18,11 +18,11 @@ done
 ip link add dev "$plant_if" type vcan 2>/dev/null
 ip link set "$plant_if" mtu 72
 ip link set up "$plant_if"
-# shellcheck disable=SC2046
 # The wire lasts as long as the run: the forwarder ends 0.2 s after the firmware's NMT stop or
 # on the SIGTERM below; --max-s is only a backstop under the runner's 600 s (a fixed 120 s cut
 # the wire in the middle of a run slowed down by a loaded machine, and the drive then heard
 # nothing for 60 s).
+# shellcheck disable=SC2046
 "$here/ffdrive-canfault" --a "$fw_if" --b "$plant_if" $(cat "$here/canfault.args") \
   --max-s 560 --report canfault_report.txt > canfault.out 2>&1 &
 c=$!

@@ -555,12 +555,11 @@ TEST(Safety, TrueReadingsAfterAGapBeyondTheWatchdogAreNotAnEncoderFault) {
   Rig r(Method::kComplete);
   r.enable_and_settle();
   J1Ramp ramp{pose()};
-  auto push_ramp = [&](int n) { ramp.push(r, n); };
-  push_ramp(1);
+  ramp.push(r, 1);
   ASSERT_EQ(r.ctrl.start(), Refusal::kNone);
-  push_ramp(100);  // 100 ticks ahead, also through the gap
+  ramp.push(r, 100);  // 100 ticks ahead, also through the gap
   for (int i = 0; i < 400; ++i) {
-    push_ramp(1);
+    ramp.push(r, 1);
     r.step();
   }
   ASSERT_EQ(r.ctrl.state(), State::kTracking);
@@ -599,12 +598,11 @@ TEST(Safety, ACorrectionAfterACoastedGapIsNotSpeed) {
   Rig r(Method::kComplete);
   r.enable_and_settle();
   J1Ramp ramp{pose()};
-  auto push_ramp = [&](int n) { ramp.push(r, n); };
-  push_ramp(1);
+  ramp.push(r, 1);
   ASSERT_EQ(r.ctrl.start(), Refusal::kNone);
-  push_ramp(100);
+  ramp.push(r, 100);
   for (int i = 0; i < 400; ++i) {
-    push_ramp(1);
+    ramp.push(r, 1);
     r.step();
   }
   ASSERT_EQ(r.ctrl.state(), State::kTracking);
@@ -620,7 +618,7 @@ TEST(Safety, ACorrectionAfterACoastedGapIsNotSpeed) {
   stale.feedback_fresh = false;
   stale.encoder_raw = at_gap;
   for (std::uint32_t k = 0; k < gap; ++k) {
-    push_ramp(1);
+    ramp.push(r, 1);
     r.step(stale, false);
   }
   // The joint moved on for 3 ticks and stopped; the estimate coasted 13 ticks at the old speed.
@@ -628,7 +626,7 @@ TEST(Safety, ACorrectionAfterACoastedGapIsNotSpeed) {
   back[0] += static_cast<std::uint32_t>(3 * step);
   control::TickInput in;
   in.encoder_raw = back;
-  push_ramp(1);
+  ramp.push(r, 1);
   const auto& st = r.step(in, false);
   EXPECT_EQ(st.faults, 0u) << "no velocity limit (0x40) from the correction";
   const double mean_rad_s = (st.q_rad(0) - q_at_gap) / ((gap + 1) * kTick_s);

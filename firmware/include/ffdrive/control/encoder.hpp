@@ -8,6 +8,7 @@
 // position advances by the signed difference of consecutive readings, so a counter wrap is
 // continuous (unsigned subtraction, no signed overflow).
 
+#include <algorithm>
 #include <cstdint>
 
 #include "ffdrive/traj/angle_q28.hpp"
@@ -84,8 +85,8 @@ class JointEncoder {
     // step to judge them by, e.g. after gaps) reads as a position beyond the limits
     // (kPositionLimit latches), never as an overflow.
     constexpr std::int64_t kMaxRel = (std::int64_t{1} << 33) - 1;
-    std::int64_t rel = (position_counts_ - c.zero_counts) * c.direction;
-    rel = rel > kMaxRel ? kMaxRel : (rel < -kMaxRel ? -kMaxRel : rel);
+    const std::int64_t rel = std::clamp<std::int64_t>(
+        (position_counts_ - c.zero_counts) * c.direction, -kMaxRel, kMaxRel);
     // Arithmetic shift of a possibly negative product: round toward −inf, same for all joints.
     return (rel * c.scale) >> c.shift;
   }
