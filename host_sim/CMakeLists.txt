@@ -26,6 +26,10 @@ file(GLOB FFDRIVE_SIM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/
 # first edit after one, "-dirty") relinks the programs and their test, not every test.
 list(FILTER FFDRIVE_SIM_SOURCES EXCLUDE REGEX "/src/cli\\.cpp$")
 ffdrive_simbody_sources_cxx17(${FFDRIVE_SIM_SOURCES})
+# sim::default_gate_points_file() names the committed teach points by the source tree's path
+# (one object: ccache still shares the rest between trees).
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/teach_points.cpp PROPERTIES
+                            COMPILE_DEFINITIONS FFDRIVE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 if(FFDRIVE_SIM_SOURCES)
   add_library(ffdrive_sim_lib STATIC ${FFDRIVE_SIM_SOURCES})
 else()

@@ -375,11 +375,10 @@ std::vector<std::string> default_gate_path() {
 }
 
 std::string default_gate_points_file() {
-  // This file is host_sim/src/teach_points.cpp; the data sits in host_sim/data/.
-  std::string here = __FILE__;
-  const std::size_t slash = here.find_last_of('/');
-  here = slash == std::string::npos ? std::string(".") : here.substr(0, slash);
-  return here + "/../data/gate_points.csv";
+  // The source tree's absolute path from the build (host_sim/CMakeLists.txt): __FILE__ would be
+  // relative to the build tree when ccache rewrites paths under its base directory, and wrong
+  // from any other working directory (the tests run in build/host/tests).
+  return std::string(FFDRIVE_SOURCE_DIR) + "/host_sim/data/gate_points.csv";
 }
 
 }  // namespace ffdrive::sim

@@ -33,9 +33,9 @@ using ffdrive::sim::TeachErrorCode;
 using ffdrive::sim::TeachPoints;
 
 std::string fixture(const std::string& name) {
-  std::string here = __FILE__;  // tests/unit/traj_plan_test.cpp
-  here = here.substr(0, here.find_last_of('/'));
-  return here + "/../data/traj/" + name;
+  // From the source tree's data (an absolute path; __FILE__ may be relative to the build tree).
+  const std::string data = ffdrive::sim::default_gate_points_file();  // SOURCE/host_sim/data/...
+  return data.substr(0, data.find_last_of('/')) + "/../../tests/data/traj/" + name;
 }
 
 TeachPoints gate_points() {
