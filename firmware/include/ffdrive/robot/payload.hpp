@@ -13,6 +13,9 @@
 //       the description's payload shape at another mass: same COM, inertia × mass / nominal
 //   void set_payload(Description&, const Payload&)         writes the description's fields
 //   InertialParams inertial_parameters(const Payload&)     its 10 standard parameters on link 6
+//   InertiaRule inertia_rule(sym, tol, definite)           a body's inertia about its COM:
+//       positive (semi-)definite and the triangle inequalities (the payload's rule; the
+//       parameter file applies it, definite, to every link)
 //
 // Frame: the link-6 DH frame (robot/description.hpp), whose origin is the flange (d6 along z6
 // from the wrist centre) and which turns with joint 6. com_m is the payload's centre of mass in
@@ -112,7 +115,55 @@ inline bool positive_semidefinite(const Mat3<double>& a, double tol) {
   return det >= -tol3;
 }
 
+// A symmetric 3x3 matrix is positive definite iff its three leading principal minors are > 0
+// (Sylvester's criterion).
+inline bool positive_definite(const Mat3<double>& a) {
+  const double m01 = a(0, 0) * a(1, 1) - a(0, 1) * a(0, 1);
+  const double det = a(0, 0) * (a(1, 1) * a(2, 2) - a(1, 2) * a(1, 2)) -
+                     a(0, 1) * (a(0, 1) * a(2, 2) - a(1, 2) * a(0, 2)) +
+                     a(0, 2) * (a(0, 1) * a(1, 2) - a(1, 1) * a(0, 2));
+  return a(0, 0) > 0.0 && m01 > 0.0 && det > 0.0;
+}
+
 }  // namespace payload_detail
+
+// The rules of a rigid body's inertia about its centre of mass, shared by the payload's load
+// data (validate_payload) and the links of a parameter file (params/param_file.hpp).
+enum class InertiaRule : std::uint8_t {
+  kOk = 0,
+  kNotPositive,  // not positive semi-definite (positive definite when asked for)
+  kTriangle,     // principal moments break I1 + I2 >= I3 (or a cyclic one)
+};
+
+inline double largest_entry(const Mat3<double>& i) {
+  double scale = 0.0;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c)
+      scale = payload_detail::abs(i(r, c)) > scale ? payload_detail::abs(i(r, c)) : scale;
+  }
+  return scale;
+}
+
+// Rounding allowance of the rules: 1e-12 of the largest entry (CAD values typed with a dozen
+// digits).
+inline double inertia_tolerance(const Mat3<double>& i) {
+  return 1e-12 * largest_entry(i);
+}
+
+// `sym` (symmetric) positive semi-definite within tol — positive definite if `definite` (a body
+// whose mass does not all lie on one line) — and its principal moments satisfying the triangle
+// inequalities. Both without an eigen solver: with Σ = tr(I)/2·1 − I (the second moment of the
+// mass about its COM), I1 + I2 − I3 = 2 Σ3 and cyclic, so they hold iff Σ is positive
+// semi-definite: the same minors test, no principal axes needed.
+inline InertiaRule inertia_rule(const Mat3<double>& sym, double tol, bool definite) {
+  if (definite ? !payload_detail::positive_definite(sym)
+               : !payload_detail::positive_semidefinite(sym, tol))
+    return InertiaRule::kNotPositive;
+  const Mat3<double> sigma = 0.5 * sym.trace() * Mat3<double>::Identity() - sym;
+  if (!payload_detail::positive_semidefinite(sigma, tol))
+    return InertiaRule::kTriangle;
+  return InertiaRule::kOk;
+}
 
 // Checks in this order, so each payload gets the most specific code: finite, mass, COM,
 // inertia symmetric, in range, positive semi-definite, triangle inequalities, zero mass.
@@ -132,26 +183,21 @@ inline PayloadError validate_payload(const Payload& p) {
   if (p.com_m.squaredNorm() > kMaxPayloadComDistance_m * kMaxPayloadComDistance_m)
     return PayloadError::kComTooFar;
   const Mat3<double>& i = p.inertia_com_kgm2;
-  double scale = 0.0;
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c)
-      scale = abs(i(r, c)) > scale ? abs(i(r, c)) : scale;
-  }
-  // Rounding allowance: 1e-12 of the largest entry (CAD values typed with a dozen digits).
-  const double tol = 1e-12 * scale;
+  const double scale = largest_entry(i);
+  const double tol = inertia_tolerance(i);
   if (abs(i(0, 1) - i(1, 0)) > tol || abs(i(0, 2) - i(2, 0)) > tol || abs(i(1, 2) - i(2, 1)) > tol)
     return PayloadError::kInertiaNotSymmetric;
   if (scale > kMaxPayloadInertia_kgm2)
     return PayloadError::kInertiaOutOfRange;
-  const Mat3<double> sym = 0.5 * (i + i.transpose());
-  if (!payload_detail::positive_semidefinite(sym, tol))
-    return PayloadError::kInertiaNotPositive;
-  // Triangle inequalities on the principal moments: with Σ = tr(I)/2·1 − I (the second moment
-  // of the mass about its COM), I1 + I2 − I3 = 2 Σ3 and cyclic, so they hold iff Σ is positive
-  // semi-definite: the same minors test, no principal axes needed.
-  const Mat3<double> sigma = 0.5 * sym.trace() * Mat3<double>::Identity() - sym;
-  if (!payload_detail::positive_semidefinite(sigma, tol))
-    return PayloadError::kTriangleInequality;
+  // Semi-definite: no payload at all (zero inertia) is a valid payload.
+  switch (inertia_rule(0.5 * (i + i.transpose()), tol, false)) {
+    case InertiaRule::kOk:
+      break;
+    case InertiaRule::kNotPositive:
+      return PayloadError::kInertiaNotPositive;
+    case InertiaRule::kTriangle:
+      return PayloadError::kTriangleInequality;
+  }
   if (p.mass_kg == 0.0 && scale != 0.0)
     return PayloadError::kInertiaWithoutMass;
   return PayloadError::kOk;
