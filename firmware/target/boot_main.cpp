@@ -1,6 +1,6 @@
 // Boot image: validates the dynamic-parameter file compiled into the image (the same parser
-// and checks as a file read from storage: CRC, versions, robot identity), runs the 1 ms
-// SysTick interrupt for a fixed number of ticks, prints through semihosting and exits with a
+// and checks as a file read from storage: CRC, versions, robot identity, plausibility), runs the 1
+// ms SysTick interrupt for a fixed number of ticks, prints through semihosting and exits with a
 // status. Proves startup, vector table, interrupts, the FPU (M4F) and the exit path.
 
 #include <cstdint>
@@ -25,11 +25,14 @@ int main() {
   semihost_write("ffdrive boot image\n");
   // The identified parameters compiled in (params/compiled_params.hpp, `ffdrive-ident header`).
   ffdrive::params::ParamSet params;
+  ffdrive::params::ParamDetail why;
   const ffdrive::params::ParamError pe = ffdrive::params::parse_param_file(
       ffdrive::params::kCompiledParamFile, ffdrive::params::kFileSize,
-      ffdrive::params::identity_of(ffdrive::robot::nominal()), params);
+      ffdrive::params::identity_of(ffdrive::robot::nominal()), params, &why);
+  char message[160];  // the loader's message: "ok", or the rule and the link it names
+  ffdrive::params::describe(why, message, sizeof message);
   semihost_write("compiled parameters: ");
-  semihost_write(ffdrive::params::to_string(pe));
+  semihost_write(message);
   semihost_write("\n");
   systick_start(1000u);
   while (g_ticks < kTicksToRun)

@@ -208,6 +208,16 @@ int cmd_identify(const IdentifyArgs& a) {
 
   const params::ParamSet set =
       params::ParamSet::from(params::identity_of(robot::nominal()), id.pi, params::kFlagIdentified);
+  // The firmware's loader would refuse an implausible set (docs/identification.md §6): never
+  // write one. The consistent fit keeps links, armature, Coulomb and viscous physical by
+  // construction; the breakaway excess FS is free, so FC + FS < 0 is the one rule data can break.
+  params::ParamDetail why;
+  if (params::plausibility(set, &why) != params::ParamError::kOk) {
+    char text[256];
+    params::describe(why, text, sizeof text);
+    return fail(std::string("identified parameters not written (the loader would refuse them): ") +
+                text);
+  }
   if (!sim::save_param_file(dir + "/params.ffp", set, &err))
     return fail(err);
   if (!sim::write_text(dir + "/identification.json",

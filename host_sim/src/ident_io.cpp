@@ -316,11 +316,15 @@ bool load_param_file(const std::string& path, const params::RobotIdentity& expec
   if (f.bad())
     return set_error(message, path + ": read error");
   params::ParamSet next;
-  const params::ParamError e = params::parse_param_file(buf.data(), n, expected, next);
+  params::ParamDetail why;
+  const params::ParamError e = params::parse_param_file(buf.data(), n, expected, next, &why);
   if (code != nullptr)
     *code = e;
-  if (e != params::ParamError::kOk)
-    return set_error(message, path + ": " + params::to_string(e));
+  if (e != params::ParamError::kOk) {
+    char text[256];
+    params::describe(why, text, sizeof text);  // the loader's own message (link, quantity)
+    return set_error(message, path + ": " + text);
+  }
   out = next;
   return true;
 }

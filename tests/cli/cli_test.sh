@@ -185,6 +185,16 @@ inputs_first)
   not_written "ffdrive-sim, a malformed --points" "$work/o2" ffdrive-sim --points "$work/bad.csv" --out "$work/o2" --quiet
   not_written "ffdrive-sim, an unknown point in --path" "$work/o3" ffdrive-sim --path p3,nope --out "$work/o3" --quiet
   not_written "ffdrive-ident validate, a corrupt --params" "$work/o4" ffdrive-ident validate --params "$bad_params" --out "$work/o4"
+  # CRC-valid but no arm (link 3 without mass): the loader's plausibility message, exit 2.
+  implausible="$src/tests/fuzz/corpus/param_file/zero_mass"
+  msg="zero_mass: parameter file implausible: link 3 mass 0 kg (must be > 0)"
+  not_written "ffdrive-sim, an implausible --params" "$work/o9" ffdrive-sim --params "$implausible" --out "$work/o9" --quiet
+  grep -qF "$msg" "$err"
+  check "ffdrive-sim, an implausible --params: the loader's message" $? "$(one_line "$err")"
+  not_written "ffdrive-ident validate, an implausible --params" "$work/o10" ffdrive-ident validate --params "$implausible" --out "$work/o10"
+  grep -qF "$msg" "$err"
+  check "ffdrive-ident validate, an implausible --params: the loader's message" $? "$(one_line "$err")"
+  not_written "ffdrive-ident header, an implausible --params" "$work/o11" ffdrive-ident header --params "$implausible" --out "$work/o11"
   not_written "ffdrive-ident identify, a missing --data" "$work/o5" ffdrive-ident identify --data "$work/none.csv" --out "$work/o5"
   not_written "ffdrive-plant, a malformed --points" "$work/o6" ffdrive-plant --can ffdrive-none0 --points "$work/bad.csv" --out "$work/o6"
   not_written "ffdrive-fw, an unknown point in --path" "$work/o7" ffdrive-fw --can ffdrive-none0 --path p3,nope --out "$work/o7" --quiet

@@ -9,14 +9,20 @@
 //   - it re-serialises to the very same bytes in its own format (write_param_file for format 2,
 //     write_param_file_v1 for format 1), and a format-1 set written as format 2 reads back the
 //     same set;
+//   - a file that parses is plausible: every link's mass > 0, COM within 0.5 m, inertia about
+//     the COM positive definite with the triangle inequalities, rotor inertia >= 0, friction
+//     dissipative, M(q) positive definite on the check poses — judged by an independent oracle
+//     (plausible_oracle.hpp: Eigen's eigen solver, not the loader's minors and LDLᵀ);
 //   - a refused file leaves the output untouched and ParamStore keeps the old parameters;
-//   - the answer is one of the documented codes, each with a message.
+//   - the answer is one of the documented codes, each with a message; a plausibility refusal
+//     names its link or joint (1..6) and, for M(q), its check pose.
 #include <array>
 #include <cstring>
 #include <vector>
 
 #include "ffdrive/params/param_file.hpp"
 #include "fuzz_common.hpp"
+#include "plausible_oracle.hpp"
 
 using namespace ffdrive;
 
@@ -53,9 +59,18 @@ bool same_set(const params::ParamSet& a, const params::ParamSet& b) {
 void check_one(const std::uint8_t* data, std::size_t size) {
   const params::ParamSet before = sentinel_set();
   params::ParamSet out = before;
-  const params::ParamError e = params::parse_param_file(data, size, expected(), out);
+  params::ParamDetail why;
+  const params::ParamError e = params::parse_param_file(data, size, expected(), out, &why);
   FUZZ_CHECK(static_cast<int>(e) <= static_cast<int>(params::kLastParamError));
   FUZZ_CHECK(std::strlen(params::to_string(e)) > 0);
+  FUZZ_CHECK(why.error == e);
+  char text[256];
+  FUZZ_CHECK(params::describe(why, text, sizeof text) > 0 && std::strlen(text) < sizeof text);
+  if (static_cast<int>(e) >= static_cast<int>(params::ParamError::kLinkMass)) {
+    FUZZ_CHECK(why.link >= 1u && why.link <= kNumJoints);
+    FUZZ_CHECK(e != params::ParamError::kMassMatrix ||
+               (why.pose >= 1u && why.pose <= params::kNumCheckPoses));
+  }
 
   params::ParamStore store(expected(), before);
   const params::ParamError es = store.load(data, size);
@@ -72,6 +87,7 @@ void check_one(const std::uint8_t* data, std::size_t size) {
   for (double v : out.pi)
     FUZZ_CHECK(std::isfinite(v));
   FUZZ_CHECK(robot::validate_payload(out.payload) == robot::PayloadError::kOk);
+  FUZZ_CHECK(test::oracle_plausibility(out) == params::ParamError::kOk);
   FUZZ_CHECK(!v1 || out.payload_lumped);
   FUZZ_CHECK(!out.payload_lumped || same_payload(out.payload, robot::no_payload()));
   FUZZ_CHECK(out.identity.name == expected().name);

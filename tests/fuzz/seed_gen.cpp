@@ -155,6 +155,26 @@ int main(int argc, char** argv) {
   Bytes v3 = file;
   v3[4] = 3;
   ok &= write(dir + "/param_file/format_v3", v3);
+  // CRC-valid sets no arm has (the plausibility rules, each with its own code; the command-line
+  // tests run the programs on zero_mass): link 3 without mass, link 1 with ZZ = -50 kg m² (M(q)
+  // indefinite), link 2 breaking the triangle inequality, joint 4 with negative viscous
+  // friction, link 2 with a 1e4 kg m first moment.
+  auto implausible = [&](const char* name, std::size_t index, double value, bool add) {
+    params::ParamSet s = set;
+    s.pi[index] = add ? s.pi[index] + value : value;
+    Bytes b(params::kFileSize);
+    params::write_param_file(s, b.data(), b.size());
+    return write(dir + "/param_file/" + name, b);
+  };
+  const auto at = [](std::size_t link, int k) {
+    return (link - 1) * static_cast<std::size_t>(robot::kParamsPerJoint) +
+           static_cast<std::size_t>(k);
+  };
+  ok &= implausible("zero_mass", at(3, robot::kM), 0.0, false);
+  ok &= implausible("indefinite_inertia", at(1, robot::kZZ), -50.0, false);
+  ok &= implausible("triangle", at(2, robot::kYY), 0.006, true);
+  ok &= implausible("negative_viscous", at(4, robot::kFV), -0.1, false);
+  ok &= implausible("far_com", at(2, robot::kMX), 1e4, false);
 
   // ---- command: ticks, enable, start, stop, lost feedback (watchdog), clear, method ----
   auto cmd = [](Bytes& b, can::CommandCode c, std::uint8_t arg = 0) {

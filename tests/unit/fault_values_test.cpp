@@ -19,6 +19,7 @@
 #include "ffdrive/hal/inproc.hpp"
 #include "ffdrive/params/param_file.hpp"
 #include "ffdrive/sim/rigid_plant.hpp"
+#include "fuzz/plausible_oracle.hpp"
 
 using namespace ffdrive;
 
@@ -180,17 +181,19 @@ std::vector<std::uint8_t> file_with(const params::ParamSet& base, std::size_t fi
 }  // namespace
 
 // The parameter file's 84 values: 2·10⁵ generated cases spread over the fields (≈ 2400 per
-// field, the special values among them; a parse checks an 800-byte CRC, so 10⁶ per field would
-// take minutes under the sanitizers).
-// NaN/±Inf -> kNonFinite, huge or negative mass/armature -> kOutOfRange, the parameters in
-// force kept.
+// field, the special values among them; a parse checks an 800-byte CRC and M(q) on five poses,
+// so 10⁶ per field would take minutes under the sanitizers).
+// NaN/±Inf -> kNonFinite, |value| > 1e4 -> kOutOfRange, a finite value no arm has (a zero or
+// negative mass, an inertia that is not one, negative friction or armature, a far COM) -> the
+// plausibility rule it breaks, the same as the independent oracle finds; the parameters in force
+// kept on every refusal.
 TEST(FaultValues, ParameterFileValuesNonFinite) {
   const params::RobotIdentity id = params::identity_of(robot::nominal());
   const params::ParamSet base =
       params::ParamSet::from(id, robot::standard_parameters(robot::nominal()), 0u);
   params::ParamStore store(id, base);
   Generator gen(303);
-  int refused = 0, accepted = 0;
+  int refused = 0, accepted = 0, implausible = 0, at_bound = 0;
   params::ParamSet in_force = base;
   constexpr int kParamCases = 200'000;
   for (int k = 0; k < kParamCases; ++k) {
@@ -198,39 +201,62 @@ TEST(FaultValues, ParameterFileValuesNonFinite) {
     const double x = gen.next();
     const auto b = file_with(base, field, x);
     const params::ParamError e = store.load(b.data(), b.size());
-    const std::size_t slot = field % 14u;  // 9: mass, 10: armature (rnea.hpp layout)
     if (std::isnan(x) || std::isinf(x)) {
       ASSERT_EQ(e, params::ParamError::kNonFinite);
       ASSERT_EQ(store.active().pi, in_force.pi) << "the parameters in force are kept";
       ++refused;
-    } else if (std::abs(x) > params::kMaxParamMagnitude ||
-               ((slot == 9u || slot == 10u) && x < 0.0)) {
+    } else if (std::abs(x) > params::kMaxParamMagnitude) {
       ASSERT_EQ(e, params::ParamError::kOutOfRange) << "field " << field << " value " << x;
       ASSERT_EQ(store.active().pi, in_force.pi) << "the parameters in force are kept";
       ++refused;
     } else {
-      ASSERT_EQ(e, params::ParamError::kOk);
-      ASSERT_TRUE(std::isfinite(store.active().pi[field]));
-      in_force = store.active();
-      ++accepted;
+      params::ParamSet s = base;
+      s.pi[field] = x;
+      const params::ParamError expected = test::oracle_plausibility(s);
+      if (expected == params::ParamError::kOk && e != params::ParamError::kOk) {
+        // On a bound (the oracle's rounding allowance passes it): an inertia made a rod, its
+        // last principal moment a denormal the loader's minors underflow on.
+        ASSERT_TRUE(e == params::ParamError::kLinkInertia || e == params::ParamError::kLinkTriangle)
+            << "field " << field << " value " << x << ": " << static_cast<int>(e);
+        ++at_bound;
+      } else {
+        ASSERT_EQ(e, expected) << "field " << field << " value " << x;
+      }
+      if (e == params::ParamError::kOk) {
+        ASSERT_TRUE(std::isfinite(store.active().pi[field]));
+        in_force = store.active();
+        ++accepted;
+      } else {
+        ASSERT_EQ(store.active().pi, in_force.pi) << "the parameters in force are kept";
+        ++implausible;
+      }
     }
   }
-  std::printf("parameter file: %d non-finite refused, %d finite accepted\n", refused, accepted);
+  std::printf(
+      "parameter file: %d non-finite or huge refused, %d implausible refused (%d of them on a "
+      "bound the oracle passes), %d accepted\n",
+      refused, implausible, at_bound, accepted);
+  EXPECT_LT(at_bound, implausible / 10);
   EXPECT_GT(refused, 0);
+  EXPECT_GT(implausible, 0);
+  EXPECT_GT(accepted, 0);
 }
 
-// A file whose values are huge (1e300 kg·m²) or physically impossible (negative mass) would
-// become the feedforward model and saturate every torque (or turn Inf·0 = NaN inside the RNEA):
-// docs/reliability.md asks for huge values to be refused with a code (kOutOfRange).
+// A file whose values are huge (1e300 kg·m²) or physically impossible (a zero or negative mass)
+// would become the feedforward model and saturate every torque (or turn Inf·0 = NaN inside the
+// RNEA): docs/reliability.md asks for huge values to be refused with a code (kOutOfRange), and
+// impossible ones with their plausibility rule (kLinkMass here).
 TEST(FaultValues, ParameterFileRefusesHugeAndNegativeMass) {
   const params::RobotIdentity id = params::identity_of(robot::nominal());
   const params::ParamSet base =
       params::ParamSet::from(id, robot::standard_parameters(robot::nominal()), 0u);
   const std::size_t mass_of_link1 = 9;  // XX XY XZ YY YZ ZZ MX MY MZ M ...: index 9 is M
-  for (double x : {1e300, -1e300, std::numeric_limits<double>::max(), -5.0}) {
+  for (double x : {1e300, -1e300, std::numeric_limits<double>::max(), -5.0, 0.0, -0.0}) {
     const auto b = file_with(base, mass_of_link1, x);
     params::ParamSet out;
-    EXPECT_NE(params::parse_param_file(b.data(), b.size(), id, out), params::ParamError::kOk)
-        << "link 1 mass " << x << " kg accepted";
+    EXPECT_EQ(params::parse_param_file(b.data(), b.size(), id, out),
+              std::abs(x) > params::kMaxParamMagnitude ? params::ParamError::kOutOfRange
+                                                       : params::ParamError::kLinkMass)
+        << "link 1 mass " << x << " kg";
   }
 }

@@ -26,9 +26,10 @@ bool read_ident_data(const std::string& path, IdentData& d, std::string* error);
 
 // Reads at most kFileSize + 1 bytes (format 2, or a shorter format-1 file) and hands them to
 // params::parse_param_file. On any failure
-// `out` is untouched and *message says which file and why ("params.ffp: parameter file corrupt:
-// CRC-32 does not match its contents"). *code gets the parser's code (kNullBuffer when the
-// file could not be read).
+// `out` is untouched and *message says which file and why, in the loader's words
+// (params::describe: "params.ffp: parameter file corrupt: CRC-32 does not match its contents",
+// "params.ffp: parameter file implausible: link 1 mass 0 kg (must be > 0)"). *code gets the
+// parser's code (kNullBuffer when the file could not be read).
 bool load_param_file(const std::string& path, const params::RobotIdentity& expected,
                      params::ParamSet& out, std::string* message,
                      params::ParamError* code = nullptr);
