@@ -399,3 +399,105 @@ TEST(Controller, TickIsAllocationFreeFiniteAndBoundedForAnyInput) {
     }
   }
 }
+
+// The gain bounds (control::gain_bounds, docs/architecture.md "Gain bounds"), every edge on
+// every joint, disabled and holding: Kp and Kd at their maxima accepted, just above refused
+// (kGainAboveBound), and so is a Kp above Kd / T; with torque on (holding) Kp at its minimum
+// accepted, just below and zero refused (kGainBelowMinimum), while disabled accepted but then
+// enable refused; every refusal keeps the gains in force.
+TEST(Controller, GainsBeyondTheirBoundsAreRefusedWithTheirCode) {
+  Loop l(Method::kGravity);
+  l.plant.reset(test_pose());
+  l.step();
+  ASSERT_EQ(l.ctrl.state(), State::kDisabled);
+  const control::GainBounds<double>& b = l.ctrl.config().gain_bounds;
+  const control::Gains<double> placed = l.ctrl.config().gains;
+  EXPECT_EQ(b.kd_per_kp_min_s, kTick_s);
+  for (Eigen::Index j = 0; j < 6; ++j) {
+    EXPECT_GT(b.kp_max_Nm_per_rad(j), placed.kp_Nm_per_rad(j)) << "J" << j + 1;
+    EXPECT_GT(b.kd_max_Nms_per_rad(j), placed.kd_Nms_per_rad(j)) << "J" << j + 1;
+    EXPECT_LT(b.kp_min_Nm_per_rad(j), placed.kp_Nm_per_rad(j)) << "J" << j + 1;
+    EXPECT_GT(b.kp_min_Nm_per_rad(j), 0.0) << "J" << j + 1;
+    EXPECT_GE(b.kd_max_Nms_per_rad(j), b.kp_max_Nm_per_rad(j) * kTick_s) << "J" << j + 1;
+  }
+  auto with = [&](Eigen::Index j, double kp, double kd) {
+    control::Gains<double> g = placed;
+    g.kp_Nm_per_rad(j) = kp;
+    g.kd_Nms_per_rad(j) = kd;
+    return g;
+  };
+  auto expect_in_force = [&](const control::Gains<double>& g) {
+    EXPECT_EQ(l.ctrl.config().gains.kp_Nm_per_rad, g.kp_Nm_per_rad);
+    EXPECT_EQ(l.ctrl.config().gains.kd_Nms_per_rad, g.kd_Nms_per_rad);
+  };
+  constexpr double kUp = 1e300, kInf = std::numeric_limits<double>::infinity();
+  for (State s : {State::kDisabled, State::kHolding}) {
+    if (s == State::kHolding) {
+      ASSERT_EQ(l.ctrl.enable(), Refusal::kNone);
+    }
+    ASSERT_EQ(l.ctrl.state(), s);
+    for (Eigen::Index j = 0; j < 6; ++j) {
+      const double kp_max = b.kp_max_Nm_per_rad(j), kd_max = b.kd_max_Nms_per_rad(j);
+      const double kp_min = b.kp_min_Nm_per_rad(j);
+      const double kp = placed.kp_Nm_per_rad(j), kd = placed.kd_Nms_per_rad(j);
+      for (const control::Gains<double>& g :
+           {with(j, std::nextafter(kp_max, kUp), kd_max), with(j, kp, std::nextafter(kd_max, kUp)),
+            with(j, 1e7, kd), with(j, kp, 1e6), with(j, kInf, kd), with(j, kp, kInf),
+            // Kp above Kd / T: too little damping for the sampled loop (Kd = 0 among them).
+            with(j, kp, kp * kTick_s * (1.0 - 1e-9)), with(j, kp, 0.0)}) {
+        EXPECT_EQ(l.ctrl.set_gains(g), Refusal::kGainAboveBound) << "J" << j + 1;
+        EXPECT_EQ(l.ctrl.status().last_refusal, Refusal::kGainAboveBound);
+        expect_in_force(placed);
+      }
+      ASSERT_EQ(l.ctrl.set_gains(with(j, kp_max, kd_max)), Refusal::kNone) << "J" << j + 1;
+      ASSERT_EQ(l.ctrl.set_gains(with(j, kp, kd_max)), Refusal::kNone);
+      ASSERT_EQ(l.ctrl.set_gains(with(j, kp, kp * kTick_s * (1.0 + 1e-9))), Refusal::kNone);
+      ASSERT_EQ(l.ctrl.set_gains(with(j, kp_min, kd)), Refusal::kNone);
+      const Refusal low = s == State::kHolding ? Refusal::kGainBelowMinimum : Refusal::kNone;
+      ASSERT_EQ(l.ctrl.set_gains(placed), Refusal::kNone);
+      EXPECT_EQ(l.ctrl.set_gains(with(j, std::nextafter(kp_min, 0.0), kd)), low) << "J" << j + 1;
+      if (s == State::kHolding) {
+        expect_in_force(placed);
+      }
+      ASSERT_EQ(l.ctrl.set_gains(placed), Refusal::kNone);
+      EXPECT_EQ(l.ctrl.set_gains(with(j, 0.0, kd)), low) << "J" << j + 1;
+      if (s == State::kDisabled) {
+        // Disabled, Kp = 0 is taken; torque on with it is not.
+        EXPECT_EQ(l.ctrl.enable(), Refusal::kGainBelowMinimum);
+        EXPECT_EQ(l.ctrl.state(), State::kDisabled);
+      }
+      ASSERT_EQ(l.ctrl.set_gains(placed), Refusal::kNone);
+    }
+  }
+  // Kp = Kd = 0 while holding (accepted before the bounds): refused, the arm still held.
+  EXPECT_EQ(l.ctrl.set_gains(control::Gains<double>{}), Refusal::kGainBelowMinimum);
+  expect_in_force(placed);
+  l.run(20);
+  EXPECT_EQ(l.ctrl.state(), State::kHolding);
+}
+
+// Gains a configuration brings beyond the bounds never get torque (enable refuses them), and a
+// configuration not built from the description (no bounds) accepts no gains at all.
+TEST(Controller, EnableRefusesConfiguredGainsBeyondTheBounds) {
+  const robot::Description& desc = robot::nominal();
+  auto cfg = control::make_config<double>(desc, control::place_gains<double>(desc, test_pose()),
+                                          Method::kGravity);
+  cfg.gains.kd_Nms_per_rad(1) = 2.0 * cfg.gain_bounds.kd_max_Nms_per_rad(1);
+  control::Controller<double> ctrl(cfg, robot::make_rnea_model<double>(desc));
+  sim::RigidPlant plant{desc};
+  plant.reset(test_pose());
+  hal::InProcessHal hal;
+  control::TickInput in;
+  in.encoder_raw = plant.encoder_raw();
+  ctrl.tick(in, hal);
+  ASSERT_EQ(ctrl.state(), State::kDisabled);
+  EXPECT_EQ(ctrl.enable(), Refusal::kGainAboveBound);
+  EXPECT_EQ(ctrl.state(), State::kDisabled);
+
+  control::ControllerConfig<double> bare = cfg;
+  bare.gain_bounds = control::GainBounds<double>{};
+  control::Controller<double> unbounded(bare, robot::make_rnea_model<double>(desc));
+  unbounded.tick(in, hal);
+  EXPECT_EQ(unbounded.set_gains(control::place_gains<double>(desc, test_pose())),
+            Refusal::kGainAboveBound);
+}

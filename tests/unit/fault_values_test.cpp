@@ -108,8 +108,9 @@ TEST(FaultValues, QueuedPointsOnEveryJoint) {
   }
 }
 
-// PD gains: NaN, ±Inf, negative or absurd (Kp > 1e7, Kd > 1e6) -> kBadArgument, gains in
-// force unchanged; then the tick's torque is finite and within its limit.
+// PD gains: NaN, -Inf or negative -> kBadArgument, above the joint's bound (+Inf, huge;
+// control::gain_bounds) -> kGainAboveBound, gains in force unchanged; then the tick's torque is
+// finite and within its limit.
 TEST(FaultValues, GainsOnEveryJoint) {
   const robot::Description& desc = robot::nominal();
   const auto model = robot::make_rnea_model<double>(desc);
@@ -133,19 +134,29 @@ TEST(FaultValues, GainsOnEveryJoint) {
     const double& in_force =
         is_kp ? ctrl.config().gains.kp_Nm_per_rad(j) : ctrl.config().gains.kd_Nms_per_rad(j);
     const double good_value = slot;
+    // The field's accepted range with the other gain of its joint as placed: Kd in
+    // [Kp T, Kd_max], Kp in [0, min(Kp_max, Kd / T)] (disabled: no minimum).
+    const control::GainBounds<double>& gb = cfg.gain_bounds;
+    const double bound = is_kp ? gb.kp_max_Nm_per_rad(j) : gb.kd_max_Nms_per_rad(j);
     for (int k = 0; k < kCasesPerField; ++k) {
       const double x = gen.next();
       slot = x;
-      const bool valid = x >= 0.0 && x <= (is_kp ? 1e7 : 1e6);  // false for NaN
       const control::Refusal r = ctrl.set_gains(g);
-      if (valid) {
-        ASSERT_EQ(r, control::Refusal::kNone) << x;
-        ++accepted;
-      } else {
+      const bool damped = is_kp ? x * gb.kd_per_kp_min_s <= good.kd_Nms_per_rad(j)
+                                : good.kp_Nm_per_rad(j) * gb.kd_per_kp_min_s <= x;
+      if (!(x >= 0.0)) {  // NaN, negative
         ASSERT_EQ(r, control::Refusal::kBadArgument) << x;
         ++refused;
+      } else if (x > bound || !damped) {
+        ASSERT_EQ(r, control::Refusal::kGainAboveBound) << x;
+        ++refused;
+      } else {
+        ASSERT_EQ(r, control::Refusal::kNone) << x;
+        ++accepted;
+      }
+      if (r != control::Refusal::kNone) {
         // The gains in force are the last accepted ones.
-        ASSERT_TRUE(in_force >= 0.0 && in_force <= (is_kp ? 1e7 : 1e6));
+        ASSERT_TRUE(in_force >= 0.0 && in_force <= bound);
       }
     }
     slot = good_value;

@@ -239,9 +239,9 @@ constexpr Reject decode(const Frame& f, DriveTorque& m) {
 //  0 u16 seq | 2 u8 state | 3 u8 method | 4 u16 statusword | 6 u8 last_refusal |
 //  7 u8 saturated_mask | 8 u32 faults | 12 u32 tick | 16 u16 bad_frames | 18 u16 deadline_misses
 
-inline constexpr std::uint8_t kMaxStateCode = 5;     // control::State::kFault
-inline constexpr std::uint8_t kMaxMethodCode = 2;    // control::Method::kComplete
-inline constexpr std::uint8_t kMaxRefusalCode = 13;  // control::Refusal::kPayloadInertiaWithoutMass
+inline constexpr std::uint8_t kMaxStateCode = 5;         // control::State::kFault
+inline constexpr std::uint8_t kMaxMethodCode = 2;        // control::Method::kComplete
+inline constexpr std::uint8_t kMaxRefusalCode = 15;      // control::Refusal::kGainBelowMinimum
 inline constexpr std::uint32_t kFaultBitsMask = 0x3FFu;  // control::Fault bits 0..9
 
 constexpr Reject check_status_fields(std::uint8_t state, std::uint8_t method, std::uint8_t refusal,

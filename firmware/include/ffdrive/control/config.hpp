@@ -38,6 +38,19 @@ struct Gains {
   JointVec<S> kd_Nms_per_rad = JointVec<S>::Zero();
 };
 
+// What the PD gains may be (control::gain_bounds, docs/architecture.md "Gain bounds"): above
+// the maxima the elastic joint rings or the sampled derivative goes unstable; below the minimum
+// Kp the arm is not held. All zero by default: a configuration not built from the robot
+// description (make_config) accepts no gains and enables no torque.
+template <typename S>
+struct GainBounds {
+  JointVec<S> kp_max_Nm_per_rad = JointVec<S>::Zero();
+  JointVec<S> kd_max_Nms_per_rad = JointVec<S>::Zero();
+  // Kp at most Kd / kd_per_kp_min_s as well: the sampled loop needs that much damping.
+  S kd_per_kp_min_s = S(0);
+  JointVec<S> kp_min_Nm_per_rad = JointVec<S>::Zero();  // while torque is on
+};
+
 // Limits every queued point is checked against (Q3.28).
 struct ReferenceLimits {
   traj::JointVecQ28 q_min_q28 = traj::JointVecQ28::Constant(-INT32_MAX);
@@ -48,6 +61,9 @@ struct ReferenceLimits {
 template <typename S>
 struct ControllerConfig {
   Gains<S> gains;
+  // set_gains() refuses gains beyond these, set_gains() while holding and enable() a Kp below
+  // the minimum (Refusal::kGainAboveBound, kGainBelowMinimum).
+  GainBounds<S> gain_bounds;
   Method method = Method::kGravity;
   // Encoders: counts per motor revolution × gear ratio, zero position and sense per joint.
   std::array<double, kNumJoints> counts_per_joint_rev{};

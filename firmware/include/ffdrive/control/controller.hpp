@@ -101,7 +101,16 @@ class Controller {
 
   // ---- Commands (outside the tick, same thread or between ticks) ----
 
-  Refusal enable() { return offer(Event::kCmdEnable); }
+  // Torque on only with gains inside their bounds (those of the configuration are not checked
+  // at construction): kGainAboveBound / kGainBelowMinimum before the state.
+  Refusal enable() {
+    if (status_.state == State::kDisabled) {
+      const Refusal g = check_gains(config_.gains, true);
+      if (g != Refusal::kNone)
+        return refuse(g);
+    }
+    return offer(Event::kCmdEnable);
+  }
   Refusal disable() { return offer(Event::kCmdDisable); }
 
   // Starts the queued trajectory from the held point.
@@ -151,14 +160,22 @@ class Controller {
     return r;
   }
 
+  // Checked in this order: every gain a number >= 0 (kBadArgument), within the joint's bounds
+  // (kGainAboveBound), the state (disabled or holding), and with torque on (holding) Kp at
+  // least its minimum (kGainBelowMinimum). Refused, the gains in force stay.
   Refusal set_gains(const Gains<S>& g) {
     for (Eigen::Index j = 0; j < static_cast<Eigen::Index>(kNumJoints); ++j) {
-      const S kp = g.kp_Nm_per_rad(j);
-      const S kd = g.kd_Nms_per_rad(j);
-      // Negative, NaN (fails >=) or absurd gains never reach the tick.
-      if (!(kp >= S(0)) || !(kd >= S(0)) || kp > S(1e7) || kd > S(1e6)) {
+      // Negative or NaN (fails >=) gains never reach the tick.
+      if (!(g.kp_Nm_per_rad(j) >= S(0)) || !(g.kd_Nms_per_rad(j) >= S(0)))
         return refuse(Refusal::kBadArgument);
-      }
+    }
+    if (const Refusal b = check_gains(g, false); b != Refusal::kNone)
+      return refuse(b);
+    if (transition(status_.state, Event::kCmdSetGains).refusal != Refusal::kNone)
+      return refuse(Refusal::kWrongState);
+    if (torque_enabled(status_.state)) {
+      if (const Refusal m = check_gains(g, true); m != Refusal::kNone)
+        return refuse(m);
     }
     const Refusal r = offer(Event::kCmdSetGains);
     if (r == Refusal::kNone)
@@ -286,6 +303,27 @@ class Controller {
     payload_ = pending_payload_;
     ++status_.payload_changes;
     payload_pending_.store(false, std::memory_order_release);
+  }
+
+  // Gains against config_.gain_bounds: above a maximum (Kp, Kd, or Kp above Kd / T) ->
+  // kGainAboveBound; with `torque_on`, Kp below its minimum -> kGainBelowMinimum. NaN fails
+  // every comparison: refused.
+  Refusal check_gains(const Gains<S>& g, bool torque_on) const {
+    const GainBounds<S>& b = config_.gain_bounds;
+    for (Eigen::Index j = 0; j < kN; ++j) {
+      const S kp = g.kp_Nm_per_rad(j);
+      const S kd = g.kd_Nms_per_rad(j);
+      if (!(kp <= b.kp_max_Nm_per_rad(j)) || !(kd <= b.kd_max_Nms_per_rad(j)) ||
+          !(kp * b.kd_per_kp_min_s <= kd))
+        return Refusal::kGainAboveBound;
+    }
+    if (torque_on) {
+      for (Eigen::Index j = 0; j < kN; ++j) {
+        if (!(g.kp_Nm_per_rad(j) >= b.kp_min_Nm_per_rad(j)))
+          return Refusal::kGainBelowMinimum;
+      }
+    }
+    return Refusal::kNone;
   }
 
   Refusal refuse(Refusal r) {

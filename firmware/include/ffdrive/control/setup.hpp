@@ -33,6 +33,43 @@ Gains<S> place_gains(const robot::Description& d, const JointVec<double>& q_pose
   return g;
 }
 
+// Gain bounds (docs/architecture.md "Gain bounds"), per joint from its drive alone, so they hold
+// at every pose and payload. Each joint is a two-mass system: the rotor inertia B = N² J_m on
+// the motor encoder the PD acts on, the gear stiffness K, the link inertia M_L beyond it (all
+// joint side). place_gains() is the same law at 8 Hz on M_jj = B + M_L.
+//  - Kp <= 4 K / r²: the PD's bandwidth sqrt(Kp / (B + M_L)) stays below 1/r of the joint's
+//    lowest resonance sqrt(K (B + M_L) / (B M_L)) for EVERY link inertia (their squared ratio
+//    Kp B M_L / (K (B + M_L)²) is largest, Kp / 4K, at M_L = B). r = 2: Kp <= K.
+//  - Kd <= c B / T: above the resonance the motor sees B alone, and the sampled derivative on it
+//    (backward difference, zero-order hold) is stable only for Kd T / B < 2 (Jury), less with
+//    the current loop's lag and the gear; c = 1.2.
+//  - Kp <= Kd / T: a P term without that much damping is driven unstable by the sample-and-hold
+//    (its half-tick delay is negative damping); the placed gains have Kd / Kp = 36 T.
+//  - Kp >= s τ_rated / (e_max / 2) with torque on: a static model error of s of the joint's
+//    rated torque moves the held joint by at most half its following-error bound e_max.
+struct GainBoundRule {
+  double resonance_ratio = 2.0;      // r: lowest joint resonance / PD bandwidth, at least
+  double derivative_step = 1.2;      // c: Kd T / B at most
+  double model_error_share = 0.1;    // s
+  double following_error_rad = 0.2;  // e_max: ControllerConfig::max_following_error_rad
+};
+
+template <typename S>
+GainBounds<S> gain_bounds(const robot::Description& d, const GainBoundRule& r = {}) {
+  GainBounds<S> b;
+  for (std::size_t j = 0; j < kNumJoints; ++j) {
+    const robot::Drive& dr = d.drives[j];
+    const auto i = static_cast<Eigen::Index>(j);
+    b.kp_max_Nm_per_rad(i) = static_cast<S>(4.0 * dr.gear_stiffness_Nm_per_rad /
+                                            (r.resonance_ratio * r.resonance_ratio));
+    b.kd_max_Nms_per_rad(i) = static_cast<S>(r.derivative_step * dr.armature_kgm2() / kTick_s);
+    b.kp_min_Nm_per_rad(i) = static_cast<S>(r.model_error_share * dr.rated_joint_torque_Nm() /
+                                            (0.5 * r.following_error_rad));
+  }
+  b.kd_per_kp_min_s = static_cast<S>(kTick_s);
+  return b;
+}
+
 // Every queued point must lie inside Table 1 and move at most qd_max·T from the previous one.
 inline ReferenceLimits make_reference_limits(const robot::Description& d) {
   ReferenceLimits l;
@@ -67,6 +104,7 @@ ControllerConfig<S> make_config(const robot::Description& d, const Gains<S>& gai
         64;
   }
   c.reference_limits = make_reference_limits(d);
+  c.gain_bounds = gain_bounds<S>(d);
   return c;
 }
 

@@ -53,8 +53,12 @@ enum class Refusal : std::uint8_t {
   kPayloadInertia,             // inertia not symmetric, out of range or not semi-definite
   kPayloadTriangle,            // principal moments break the triangle inequality
   kPayloadInertiaWithoutMass,  // zero mass with a non-zero inertia
+  // PD gains (Controller::set_gains, enable): bounds from the drive
+  // (ControllerConfig::gain_bounds).
+  kGainAboveBound,    // Kp or Kd above what the elastic joint and the sampled loop stand
+  kGainBelowMinimum,  // Kp below the minimum that holds the arm, with torque on
 };
-inline constexpr Refusal kLastRefusal = Refusal::kPayloadInertiaWithoutMass;
+inline constexpr Refusal kLastRefusal = Refusal::kGainBelowMinimum;
 
 struct Transition {
   State next;
@@ -205,6 +209,10 @@ constexpr const char* to_string(Refusal r) {
       return "payload principal moments break the triangle inequality";
     case Refusal::kPayloadInertiaWithoutMass:
       return "payload inertia without mass";
+    case Refusal::kGainAboveBound:
+      return "gain above the joint's bound (gear resonance, sampled derivative)";
+    case Refusal::kGainBelowMinimum:
+      return "proportional gain below the minimum that holds the arm (torque on)";
   }
   return "?";
 }
