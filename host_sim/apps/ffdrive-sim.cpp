@@ -43,7 +43,7 @@ struct Options {
   std::string method = "all";
   std::string points_file;  // "" = the built-in Table 2
   std::string path = "p3,p7,p8,p5";
-  double payload_kg = 3.0;             // the plant's, and the controller's unless the next is set
+  double payload_kg = 3.0;              // the plant's, and the controller's unless the next is set
   double controller_payload_kg = -1.0;  // < 0: not given (the controller is told payload_kg)
   bool payload_given = false;           // --payload-kg on the command line
   double speed_scale = 1.0;

@@ -57,8 +57,8 @@ Payloads payloads(const ReportInput& in) {
   p.differ =
       !in.controller_payload_lumped &&
       (std::abs(p.plant.mass_kg - p.controller.mass_kg) > 1e-9 ||
-      (p.plant.com_m - p.controller.com_m).norm() > 1e-9 ||
-      (p.plant.inertia_com_kgm2 - p.controller.inertia_com_kgm2).cwiseAbs().maxCoeff() > 1e-12);
+       (p.plant.com_m - p.controller.com_m).norm() > 1e-9 ||
+       (p.plant.inertia_com_kgm2 - p.controller.inertia_com_kgm2).cwiseAbs().maxCoeff() > 1e-12);
   return p;
 }
 
@@ -447,9 +447,10 @@ void section_params(std::string& r, const ReportInput& in) {
     r += fmt("\nPayload: plant %.2f kg, controller lumped into link 6 (no load data).\n\n",
              p.payload_kg);
   else
-    r += fmt("\nPayload: plant %.2f kg, controller %.2f kg (load data, beside the arm's "
-             "parameters).\n\n",
-             p.payload_kg, controller_kg);
+    r +=
+        fmt("\nPayload: plant %.2f kg, controller %.2f kg (load data, beside the arm's "
+            "parameters).\n\n",
+            p.payload_kg, controller_kg);
   r += "| joint | N | rotor J_m plant / ctrl (kg·m²) | Coulomb (N·m) | viscous (N·m·s/rad) | "
        "Stribeck (N·m) | gear stiffness plant (N·m/rad) | peak joint torque (N·m) |\n"
        "|---|---:|---|---|---|---|---:|---:|\n";
