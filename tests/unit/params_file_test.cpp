@@ -425,14 +425,16 @@ struct Refused {
   ParamError code;
   params::ParamDetail why;
   std::string message;
+  bool out_untouched = false;  // the output set as it was before the parse
 };
 
 Refused load(const params::ParamSet& s) {
   const auto b = bytes_of(s);
   Refused r;
-  params::ParamSet out;
+  params::ParamSet out = sample_set();
   r.code = params::parse_param_file(b.data(), b.size(), params::identity_of(robot::nominal()), out,
                                     &r.why);
+  r.out_untouched = out.pi == sample_set().pi;
   char text[256];
   params::describe(r.why, text, sizeof text);
   r.message = text;
@@ -513,6 +515,7 @@ TEST(ParamPlausibility, EveryImpossibleFileIsRefusedWithItsCodeAndMessage) {
     EXPECT_EQ(r.code, c.code) << c.name << ": " << r.message;
     EXPECT_EQ(r.why.error, c.code) << c.name;
     EXPECT_EQ(r.why.link, c.link) << c.name;
+    EXPECT_TRUE(r.out_untouched) << c.name << ": a refusal writes no output";
     EXPECT_NE(r.message.find(c.message), std::string::npos) << c.name << ": " << r.message;
     EXPECT_EQ(r.message.find("parameter file implausible: "), 0u) << r.message;
     // The same set through the plausibility rules alone, and the independent oracle.
