@@ -29,6 +29,22 @@ set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/teach_points.cpp PRO
 # The command-line layer goes into a library of its own with the commit: a new commit (or the
 # first edit after one, "-dirty") relinks the programs and their test, not every test.
 list(FILTER FFDRIVE_SIM_SOURCES EXCLUDE REGEX "/src/cli\\.cpp$")
+# The Simbody rigid chain (sim::RigidModel, the independent reference for the firmware's RNEA)
+# in a library of its own that includes no controller or dynamics header of the core: the unit
+# tests that need nothing else of the simulator (tests/CMakeLists.txt) link it instead of
+# ffdrive_sim_lib, so a change to a core header rebuilds them alone (scripts/mutate.py rebuilds
+# them once per mutation).
+set(FFDRIVE_SIM_RIGID_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/rigid_model.cpp
+                              ${CMAKE_CURRENT_SOURCE_DIR}/src/simbody_chain.cpp)
+list(REMOVE_ITEM FFDRIVE_SIM_SOURCES ${FFDRIVE_SIM_RIGID_SOURCES})
+ffdrive_simbody_sources_cxx17(${FFDRIVE_SIM_RIGID_SOURCES})
+add_library(ffdrive_sim_rigid STATIC ${FFDRIVE_SIM_RIGID_SOURCES})
+target_compile_options(ffdrive_sim_rigid PRIVATE -UNDEBUG)
+ffdrive_strict_warnings(ffdrive_sim_rigid)
+target_include_directories(ffdrive_sim_rigid PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(ffdrive_sim_rigid SYSTEM PUBLIC ${Simbody_INCLUDE_DIR})
+target_link_libraries(ffdrive_sim_rigid PUBLIC ffdrive_core ffdrive_hal_host ${Simbody_LIBRARIES})
+
 ffdrive_simbody_sources_cxx17(${FFDRIVE_SIM_SOURCES})
 if(FFDRIVE_SIM_SOURCES)
   add_library(ffdrive_sim_lib STATIC ${FFDRIVE_SIM_SOURCES})
@@ -45,7 +61,8 @@ else()
   ffdrive_strict_warnings(ffdrive_sim_lib)
 endif()
 target_include_directories(ffdrive_sim_lib ${_scope} ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(ffdrive_sim_lib ${_scope} ffdrive_core ffdrive_hal_host ${Simbody_LIBRARIES})
+target_link_libraries(ffdrive_sim_lib ${_scope} ffdrive_core ffdrive_hal_host ffdrive_sim_rigid
+                                             ${Simbody_LIBRARIES})
 
 add_library(ffdrive_cli STATIC ${CMAKE_CURRENT_SOURCE_DIR}/src/cli.cpp ${FFDRIVE_COMMIT_CPP})
 add_dependencies(ffdrive_cli ffdrive_commit_stamp)

@@ -19,9 +19,20 @@ function(ffdrive_add_gtest file label)
                        TIMEOUT 900)
 endfunction()
 
+# The unit tests of the controller and the dynamics that need of the simulator only header-only
+# plants and Simbody's rigid chain link ffdrive_sim_rigid, not ffdrive_sim_lib: a change to a
+# core header then rebuilds them without the simulator library (scripts/mutate.py runs them
+# once per mutation).
+set(FFDRIVE_CORE_UNIT_TESTS control_safety_test control_controller_test control_model_error_test
+                            robot_rnea_test)
 file(GLOB UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*_test.cpp)
 foreach(t ${UNIT_TESTS})
-  ffdrive_add_gtest(${t} unit ffdrive_core ffdrive_hal_host ffdrive_sim_lib)
+  get_filename_component(_name ${t} NAME_WE)
+  if(_name IN_LIST FFDRIVE_CORE_UNIT_TESTS)
+    ffdrive_add_gtest(${t} unit ffdrive_core ffdrive_hal_host ffdrive_sim_rigid)
+  else()
+    ffdrive_add_gtest(${t} unit ffdrive_core ffdrive_hal_host ffdrive_sim_lib)
+  endif()
 endforeach()
 
 # The teach-point fixtures are found in the source tree.
