@@ -981,15 +981,19 @@ TEST(Safety, ReferenceInvalidIsCategory1HoldThatGoesOnInTheTickThePointIsPopped)
 // ---- Slew limit ----
 
 // A gain change while holding takes effect at once (the fault table: set gains accepted in
-// holding): with J1 and J2 held 0.12 rad off their held points, switching from zero gains to
-// the placed ones steps the PD demand by Kp·e (down on J1, up on J2). The command moves
-// towards it by exactly the documented slew bound — a quarter of the peak joint torque — a
-// tick, counted, until it is within one step, then lands on the demand.
+// holding): with J1 and J2 held 0.12 rad off their held points, switching from the weakest
+// gains the bounds allow with torque on (Kp at its minimum, Kd = Kp·T) to the placed ones steps
+// the PD demand by (Kp − Kp_min)·e (down on J1, up on J2). The command moves towards it by
+// exactly the documented slew bound — a quarter of the peak joint torque — a tick, counted,
+// until it is within one step, then lands on the demand.
 TEST(Safety, ATorqueStepIsSlewedByExactlyAQuarterOfThePeakATick) {
   Rig r(Method::kGravity);
   const control::Gains<double> placed = r.cfg.gains;
   r.hold_at(pose());
-  ASSERT_EQ(r.ctrl.set_gains(control::Gains<double>{}), Refusal::kNone);  // no PD while pushed
+  control::Gains<double> weak;  // little PD while pushed (zero gains are refused with torque on)
+  weak.kp_Nm_per_rad = r.cfg.gain_bounds.kp_min_Nm_per_rad;
+  weak.kd_Nms_per_rad = weak.kp_Nm_per_rad * kTick_s;
+  ASSERT_EQ(r.ctrl.set_gains(weak), Refusal::kNone);
   JointVec<double> q = pose();
   for (int k = 1; k <= 200; ++k) {  // rest to rest over 200 ticks: a cosine blend
     const double s = 0.5 * (1.0 - std::cos(M_PI * k / 200.0));
