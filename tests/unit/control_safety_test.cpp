@@ -591,6 +591,47 @@ TEST(Safety, TrueReadingsAfterAGapBeyondTheWatchdogAreNotAnEncoderFault) {
   EXPECT_TRUE(r.power_on);  // the category-1 hold goes on, torque on, feedback back
 }
 
+// Finding 1 of docs/reliability.md on the controller alone: through a feedback gap the estimate
+// coasts at the last speed for the T_wd ticks the watchdog tolerates, and stops where it is in
+// the tick the watchdog latches (extrapolating on, the hold's PD would chase a position running
+// away at the speed of the latch). J1 at 1.5 rad/s: its estimate moves by the last step in each
+// of the first T_wd gap ticks and not at all in the 15 after.
+TEST(Safety, TheEstimateStopsCoastingInTheTickTheWatchdogLatches) {
+  Rig r(Method::kComplete);
+  r.enable_and_settle();
+  J1Ramp ramp{pose()};
+  ramp.push(r, 1);
+  ASSERT_EQ(r.ctrl.start(), Refusal::kNone);
+  ramp.push(r, 100);
+  for (int i = 0; i < 400; ++i) {
+    ramp.push(r, 1);
+    r.step();
+  }
+  ASSERT_EQ(r.ctrl.state(), State::kTracking);
+  const auto before = r.raw();
+  r.step();
+  const std::int32_t step = static_cast<std::int32_t>(r.raw()[0] - before[0]);
+  ASSERT_GT(std::abs(step), 10);  // J1 really moves
+  const std::uint32_t wd = r.cfg.watchdog_ticks;
+  control::TickInput stale;
+  stale.feedback_fresh = false;
+  stale.encoder_raw = r.raw();
+  double q_prev = r.ctrl.status().q_rad(0);
+  const double coast_rad = r.ctrl.status().qd_rad_s(0) * kTick_s;  // the last step, as an angle
+  ASSERT_GT(std::abs(coast_rad), 1e-3);
+  for (std::uint32_t k = 1; k <= wd + 15; ++k) {
+    const double q = r.step(stale, false).q_rad(0);
+    EXPECT_EQ(r.has(Fault::kWatchdog), k > wd) << "gap tick " << k;
+    if (k <= wd) {
+      // The same counts a tick: equal to the Q3.28 rounding (2^-28 rad), bound two steps.
+      EXPECT_NEAR(q - q_prev, coast_rad, std::ldexp(2.0, -28)) << "coasting, gap tick " << k;
+    } else {
+      EXPECT_EQ(q, q_prev) << "stopped once latched, gap tick " << k;
+    }
+    q_prev = q;
+  }
+}
+
 // A gap shorter than the watchdog, coasted through at the last speed, while the joint really
 // slowed down (a drive's quick stop, a collision): the first reading after it corrects the
 // estimate by many ticks' worth of motion at once. That correction is not motion: the speed is
