@@ -46,6 +46,16 @@ foreach(t ${SIM_TESTS})
   ffdrive_add_gtest(${t} sim ffdrive_core ffdrive_hal_host ffdrive_sim_lib)
 endforeach()
 
+# The mutation list of scripts/mutate.py against the tree: every original text found exactly
+# once (the run itself, docs/reliability.md "Mutation run", is not a CTest: it rebuilds per
+# mutation).
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_FOUND)
+  add_test(NAME ${FFDRIVE_TEST_PREFIX}unit.mutation_list
+           COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/mutate.py --check)
+  set_tests_properties(${FFDRIVE_TEST_PREFIX}unit.mutation_list PROPERTIES LABELS unit)
+endif()
+
 # The core must stay hardware-free: no HAL header anywhere under firmware/ (outside target/).
 add_test(NAME ${FFDRIVE_TEST_PREFIX}unit.core_has_no_hal_include
          COMMAND ${PROJECT_SOURCE_DIR}/scripts/check-core-isolation.sh ${PROJECT_SOURCE_DIR})
