@@ -1,5 +1,6 @@
 // Boot image: validates the dynamic-parameter file compiled into the image (the same parser
-// and checks as a file read from storage: CRC, versions, robot identity, plausibility), runs the 1
+// and checks as a file read from storage: CRC, versions, robot identity, plausibility) and the
+// description's DH table against the structure the RNEA is compiled for, runs the 1
 // ms SysTick interrupt for a fixed number of ticks, prints through semihosting and exits with a
 // status. Proves startup, vector table, interrupts, the FPU (M4F) and the exit path.
 
@@ -8,6 +9,7 @@
 #include "ffdrive/params/compiled_params.hpp"
 #include "ffdrive/params/param_file.hpp"
 #include "ffdrive/robot/description.hpp"
+#include "ffdrive/robot/dh_structure.hpp"
 #include "ffdrive/version.hpp"
 #include "mps2.hpp"
 
@@ -34,6 +36,12 @@ int main() {
   semihost_write("compiled parameters: ");
   semihost_write(message);
   semihost_write("\n");
+  // The RNEA is compiled for the arm's DH structure (robot/dh_structure.hpp): checked here, at
+  // boot, against the description the image carries.
+  const ffdrive::robot::DhCheck dh = ffdrive::robot::check_dh_structure(ffdrive::robot::nominal());
+  semihost_write("DH structure: ");
+  semihost_write(ffdrive::robot::to_string(dh.error));
+  semihost_write("\n");
   systick_start(1000u);
   while (g_ticks < kTicksToRun)
     wait_for_interrupt();
@@ -47,7 +55,8 @@ int main() {
   *p++ = '\n';
   *p = '\0';
   semihost_write(line);
-  const bool ok = g_ticks == kTicksToRun && pe == ffdrive::params::ParamError::kOk;
+  const bool ok = g_ticks == kTicksToRun && pe == ffdrive::params::ParamError::kOk &&
+                  dh.error == ffdrive::robot::DhError::kOk;
   semihost_write(ok ? "PASS\n" : "FAIL\n");
   return ok ? 0 : 1;
 }

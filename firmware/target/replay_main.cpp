@@ -189,6 +189,19 @@ int main() {
 #else
   semihost_write("ffdrive replay image: Controller<float>\n");
 #endif
+  // The RNEA is compiled for the arm's DH structure: a description that breaks it stops the
+  // boot here, with the row named (make_rnea_model would trap).
+  {
+    const robot::DhCheck dh = robot::check_dh_structure(robot::nominal());
+    if (dh.error != robot::DhError::kOk) {
+      semihost_write("DH structure: ");
+      semihost_write(robot::to_string(dh.error));
+      print(" in row (0-based) ", static_cast<std::uint32_t>(dh.row));
+      semihost_write("FAIL\n");
+      return 1;
+    }
+    semihost_write("DH structure: ok\n");
+  }
   // Model and gains: the host's exact bit patterns (the description's cos/sin in this libm
   // may differ by an ulp; the image must run on the same constants).
   robot::RneaModel<Scalar> model{};

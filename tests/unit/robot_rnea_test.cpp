@@ -5,10 +5,16 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <cmath>
 #include <cstdio>
 #include <random>
+#include <utility>
+#include <vector>
 
+#include "ffdrive/fixed/fixed.hpp"
+#include "ffdrive/math.hpp"
 #include "ffdrive/robot/description.hpp"
+#include "ffdrive/robot/dh_structure.hpp"
 #include "ffdrive/robot/rnea.hpp"
 #include "ffdrive/sim/rigid_model.hpp"
 
@@ -202,6 +208,199 @@ TEST(RobotRnea, SplitTermsSumToFullAndMatchTheirDefinitions) {
   EXPECT_LE(e_cor, 1e-10);
   EXPECT_LE(e_g, 1e-10);
   EXPECT_LE(e_f, 0.0);
+}
+
+// The states the DH recursion is compared on: random ones inside Table 1 up to the
+// description's joint speeds and accelerations, and the envelope's corners (every joint at a
+// limit of q, and at +-qd_max, +-qdd_max in 64 sign patterns per q corner: 4096 states).
+std::vector<State> dh_states(const Description& d) {
+  std::vector<State> out;
+  std::mt19937_64 gen(77);
+  std::uniform_real_distribution<double> u(0.0, 1.0), pm(-1.0, 1.0);
+  for (int n = 0; n < 1000; ++n) {
+    State s;
+    for (int i = 0; i < 6; ++i) {
+      s.q(i) = d.q_min_rad(i) + u(gen) * (d.q_max_rad(i) - d.q_min_rad(i));
+      s.qd(i) = d.qd_max_rad_s(i) * pm(gen);
+      s.qdd(i) = d.qdd_max_rad_s2(i) * pm(gen);
+    }
+    out.push_back(s);
+  }
+  for (int corner = 0; corner < 64; ++corner) {
+    for (int signs = 0; signs < 64; ++signs) {
+      State s;
+      for (int i = 0; i < 6; ++i) {
+        s.q(i) = ((corner >> i) & 1) != 0 ? d.q_max_rad(i) : d.q_min_rad(i);
+        s.qd(i) = ((signs >> i) & 1) != 0 ? d.qd_max_rad_s(i) : -d.qd_max_rad_s(i);
+        const bool up = (((signs >> ((i + 3) % 6)) ^ (corner >> ((i + 1) % 6))) & 1) != 0;
+        s.qdd(i) = up ? d.qdd_max_rad_s2(i) : -d.qdd_max_rad_s2(i);
+      }
+      out.push_back(s);
+    }
+  }
+  return out;
+}
+
+template <typename S>
+JointVec<S> cast(const JointVec<double>& v) {
+  return v.cast<S>();
+}
+
+// The DH-structured recursion against the generic one (full 3x3 rotations, any DH table) in
+// the same scalar: every function, on random states and at the envelope corners. The bounds are
+// the measured figures x 10 (printed).
+TEST(RobotRnea, DhRecursionMatchesGenericInDouble) {
+  const Description& d = nominal();
+  const RneaModel<double> model = make_rnea_model<double>(d);
+  RneaData<double> dh, gen;
+  double e_tau = 0, e_g = 0, e_c = 0, e_m = 0, e_terms = 0, max_tau = 0;
+  const std::vector<State> states = dh_states(d);
+  for (const State& s : states) {
+    const JointVec<double> a = inverse_dynamics(model, dh, s.q, s.qd, s.qdd);
+    const JointVec<double> b = generic::inverse_dynamics(model, gen, s.q, s.qd, s.qdd);
+    e_tau = std::max(e_tau, (a - b).cwiseAbs().maxCoeff());
+    max_tau = std::max(max_tau, b.cwiseAbs().maxCoeff());
+    e_g = std::max(
+        e_g, (gravity(model, dh, s.q) - generic::gravity(model, gen, s.q)).cwiseAbs().maxCoeff());
+    e_c = std::max(e_c, (coriolis(model, dh, s.q, s.qd) - generic::coriolis(model, gen, s.q, s.qd))
+                            .cwiseAbs()
+                            .maxCoeff());
+    const TorqueTerms<double> ta = inverse_dynamics_terms(model, dh, s.q, s.qd, s.qdd);
+    const TorqueTerms<double>& tb = generic::inverse_dynamics_terms(model, gen, s.q, s.qd, s.qdd);
+    for (const auto& [x, y] :
+         {std::pair{&ta.inertial, &tb.inertial}, std::pair{&ta.coriolis, &tb.coriolis},
+          std::pair{&ta.gravity, &tb.gravity}, std::pair{&ta.friction, &tb.friction},
+          std::pair{&ta.total, &tb.total}})
+      e_terms = std::max(e_terms, (*x - *y).cwiseAbs().maxCoeff());
+  }
+  for (int n = 0; n < 200; ++n) {
+    const State& s = states[static_cast<std::size_t>(n * 25)];
+    e_m = std::max(e_m, (mass_matrix(model, dh, s.q) - generic::mass_matrix(model, gen, s.q))
+                            .cwiseAbs()
+                            .maxCoeff());
+  }
+  std::printf(
+      "DH vs generic, double: tau %.3g, G %.3g, C qd %.3g, terms %.3g N m (largest |tau| %.4g N "
+      "m); M(q) %.3g kg m^2\n",
+      e_tau, e_g, e_c, e_terms, max_tau, e_m);
+  EXPECT_GT(max_tau, 500.0);  // the corners do reach the envelope's torques
+  // Measured 4.6e-13, 1.4e-14, 8.5e-14, 3.4e-13 N m and 4.4e-16 kg m^2.
+  EXPECT_LE(e_tau, 5e-12);
+  EXPECT_LE(e_g, 2e-13);
+  EXPECT_LE(e_c, 1e-12);
+  EXPECT_LE(e_terms, 4e-12);
+  EXPECT_LE(e_m, 5e-15);
+}
+
+// The same in float and Q31.32 (the M4F and M3 scalars), relative to the largest |tau| of the
+// state for float, absolute for Q31.32 (its resolution is absolute).
+template <typename S>
+void dh_against_generic(double& worst_rel, double& worst_abs) {
+  const Description& d = nominal();
+  const RneaModel<S> model = make_rnea_model<S>(d);
+  RneaData<S> dh, gen;
+  worst_rel = 0.0;
+  worst_abs = 0.0;
+  for (const State& s : dh_states(d)) {
+    const JointVec<S> q = cast<S>(s.q), qd = cast<S>(s.qd), qdd = cast<S>(s.qdd);
+    const JointVec<double> a = inverse_dynamics(model, dh, q, qd, qdd).template cast<double>();
+    const JointVec<double> b =
+        generic::inverse_dynamics(model, gen, q, qd, qdd).template cast<double>();
+    const double e = (a - b).cwiseAbs().maxCoeff();
+    worst_abs = std::max(worst_abs, e);
+    worst_rel = std::max(worst_rel, e / b.cwiseAbs().maxCoeff());
+  }
+}
+
+TEST(RobotRnea, DhRecursionMatchesGenericInFloat) {
+  double rel = 0, abs = 0;
+  dh_against_generic<float>(rel, abs);
+  std::printf(
+      "DH vs generic, float: max |dtau| %.3g N m, relative to the state's largest |tau| "
+      "%.3g\n",
+      abs, rel);
+  EXPECT_LE(rel, 5e-6);  // measured 4.8e-7
+}
+
+TEST(RobotRnea, DhRecursionMatchesGenericInFixedPoint) {
+  double rel = 0, abs = 0;
+  ffdrive::fixed::reset_saturation_counters();
+  dh_against_generic<ffdrive::fixed::Fixed>(rel, abs);
+  std::printf("DH vs generic, Q31.32: max |dtau| %.3g N m (relative %.3g); saturations %u\n", abs,
+              rel, ffdrive::fixed::saturation_counters().total());
+  EXPECT_EQ(ffdrive::fixed::saturation_counters().total(), 0u);
+  EXPECT_LE(abs, 8e-8);  // measured 7.2e-9 N m
+}
+
+// The float sin/cos of the link angles (math::sincos: one reduction, two polynomials) against
+// double, densely over |x| <= 8 rad (beyond every joint angle plus offset), and the exact
+// quadrant boundaries; beyond 8192 rad and for NaN it is the library's.
+TEST(RobotRnea, FloatSinCosOfTheLinkAngles) {
+  double worst = 0.0;
+  for (int i = -2'000'000; i <= 2'000'000; ++i) {
+    const float x = static_cast<float>(i) * 4e-6f;
+    float s = 0.0f, c = 0.0f;
+    ffdrive::math::sincos(x, s, c);
+    const double xd = static_cast<double>(x);
+    worst = std::max(worst, std::abs(static_cast<double>(s) - std::sin(xd)));
+    worst = std::max(worst, std::abs(static_cast<double>(c) - std::cos(xd)));
+  }
+  std::printf("float sincos vs double over |x| <= 8 rad: max error %.3g\n", worst);
+  EXPECT_LE(worst, 8e-7);  // measured 7.8e-8
+  for (int k = -5; k <= 5; ++k) {
+    float s = 0.0f, c = 0.0f;
+    const double xd = k * 1.5707963267948966;
+    ffdrive::math::sincos(static_cast<float>(xd), s, c);
+    EXPECT_NEAR(s, std::sin(xd), 2e-7) << k;
+    EXPECT_NEAR(c, std::cos(xd), 2e-7) << k;
+  }
+  float s = 0.0f, c = 0.0f;
+  ffdrive::math::sincos(1e5f, s, c);
+  EXPECT_EQ(s, std::sin(1e5f));
+  EXPECT_EQ(c, std::cos(1e5f));
+  ffdrive::math::sincos(std::nanf(""), s, c);
+  EXPECT_TRUE(std::isnan(s) && std::isnan(c));
+}
+
+// The structure is checked against the description: a twist outside {0, +-90 deg} or a length
+// where the compiled structure has none is refused with its row, and no model is built.
+TEST(RobotRnea, DhStructureCheckNamesTheRow) {
+  EXPECT_EQ(check_dh_structure(nominal()).error, DhError::kOk);
+  struct Case {
+    std::size_t row;
+    int field;  // 0 a, 1 alpha, 2 d
+    double value;
+    DhError expect;
+  };
+  const Case cases[] = {
+      {1, 0, 0.01, DhError::kLengthA},                // a1
+      {3, 0, 0.02, DhError::kLengthA},                // a3
+      {2, 2, 0.03, DhError::kLengthD},                // d3
+      {0, 2, 0.10, DhError::kLengthD},                // d1
+      {4, 1, 45.0 * detail::kDeg, DhError::kTwist},   // alpha4
+      {2, 1, -90.0 * detail::kDeg, DhError::kTwist},  // alpha2: +-90 but not the compiled 0
+      {3, 1, 90.0 * detail::kDeg, DhError::kTwist},   // alpha3: sign flipped
+      {5, 2, std::nan(""), DhError::kNotFinite},
+  };
+  for (const Case& c : cases) {
+    Description bad = nominal();
+    DhRow& r = bad.dh[c.row];
+    (c.field == 0 ? r.a_m : c.field == 1 ? r.alpha_rad : r.d_m) = c.value;
+    const DhCheck got = check_dh_structure(bad);
+    EXPECT_EQ(got.error, c.expect) << "row " << c.row << " field " << c.field;
+    EXPECT_EQ(got.row, c.row);
+  }
+  // The lengths the structure has stay run-time values.
+  Description longer = nominal();
+  longer.dh[2].a_m = 0.26;
+  longer.dh[3].d_m = 0.27;
+  EXPECT_EQ(check_dh_structure(longer).error, DhError::kOk);
+}
+
+TEST(RobotRneaDeathTest, ModelOfABrokenStructureIsNotBuilt) {
+  Description bad = nominal();
+  bad.dh[1].a_m = 0.01;  // a1 != 0
+  EXPECT_DEATH({ (void)make_rnea_model<double>(bad); }, "");
 }
 
 TEST(RobotRnea, ArmatureAddsNSquaredJmOnTheDiagonal) {

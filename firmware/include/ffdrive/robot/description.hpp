@@ -104,16 +104,21 @@ inline Drive drive(double n, double jm, double rated, double peak, std::uint32_t
   return Drive{n, jm, rated, peak, counts, fc, fv, fs, vs, eps, k, c, 2000.0};
 }
 
+// a_{i-1}, alpha_{i-1}, d_i, offset_i (see docs/robot-model.md). A constant, so the DH
+// structure the RNEA is written for (robot/dh_structure.hpp) is checked against it at compile
+// time.
+inline constexpr std::array<DhRow, kNumJoints> kNominalDh = {
+    DhRow{0.0, 0.0, 0.0, 0.0},                    // J1: vertical axis through the shoulder
+    DhRow{0.0, -90.0 * kDeg, 0.0, -90.0 * kDeg},  // J2: q2 = 0 is the upper arm vertical
+    DhRow{0.25, 0.0, 0.0, 180.0 * kDeg},          // J3: a2 = 0.25 m; q3 = 90 deg is straight
+    DhRow{0.0, -90.0 * kDeg, 0.25, 0.0},          // J4: d4 = 0.25 m forearm to wrist centre
+    DhRow{0.0, 90.0 * kDeg, 0.0, 0.0},            // J5
+    DhRow{0.0, -90.0 * kDeg, 0.065, 0.0}};        // J6: d6 wrist centre -> flange
+
 inline Description make_nominal() {
   using detail::kDeg;
   Description d{};
-  // a_{i-1}, alpha_{i-1}, d_i, offset_i (see docs/robot-model.md).
-  d.dh = {DhRow{0.0, 0.0, 0.0, 0.0},                    // J1: vertical axis through the shoulder
-          DhRow{0.0, -90.0 * kDeg, 0.0, -90.0 * kDeg},  // J2: q2 = 0 is the upper arm vertical
-          DhRow{0.25, 0.0, 0.0, 180.0 * kDeg},          // J3: a2 = 0.25 m; q3 = 90 deg is straight
-          DhRow{0.0, -90.0 * kDeg, 0.25, 0.0},          // J4: d4 = 0.25 m forearm to wrist centre
-          DhRow{0.0, 90.0 * kDeg, 0.0, 0.0},            // J5
-          DhRow{0.0, -90.0 * kDeg, 0.065, 0.0}};        // J6: d6 wrist centre -> flange
+  d.dh = kNominalDh;
   // mass, COM (link frame), inertia about the COM: a ~12 kg small 3C arm of 500 mm reach
   // (turret, upper arm, elbow housing, forearm tube, wrist, flange; docs/robot-model.md §2).
   d.links = {

@@ -1,8 +1,8 @@
 #pragma once
 // Recursive Newton-Euler inverse dynamics of the arm, templated on the scalar S, with a
-// Model/Data split: a const RneaModel<S> holding every constant of this robot (DH rotations'
-// alpha terms, frame origins, link parameters, drive terms) and a mutable RneaData<S>
-// workspace; no allocation, fixed-size types only.
+// Model/Data split: a const RneaModel<S> holding every run-time constant of this robot (frame
+// origins, link parameters, drive terms; the DH structure itself is compiled in) and a mutable
+// RneaData<S> workspace; no allocation, fixed-size types only.
 //
 // API
 //   using StdParams = Eigen::Matrix<double, kNumStdParams, 1>;   standard parameters, see below
@@ -16,7 +16,8 @@
 //   void set_link_parameters(RneaModel<S>&, link, InertialParams) rebuild one link's constants
 //       in place (the controller's run-time payload change, no allocation); link_constants<S>()
 //       and set_link() are the same in two steps (convert now, copy at the tick boundary)
-//   RneaModel<S> make_rnea_model<S>(const Description&)          nominal model (payload in link 6)
+//   RneaModel<S> make_rnea_model<S>(const Description&)          nominal model (payload in link 6);
+//       traps on a description whose DH table breaks kArmShape (robot/dh_structure.hpp)
 //   RneaModel<S> make_rnea_model<S>(const Description&, const StdParams& pi)
 //       same kinematics and friction shape velocities, dynamic parameters from pi (any pi, also
 //       one rebuilt from identified base parameters; masses need not be physical)
@@ -25,11 +26,13 @@
 //   const JointVec<S>& gravity(model, data, q)                   G(q)           (paper eq. 11)
 //   const TorqueTerms<S>& inverse_dynamics_terms(model, data, q, qd, qdd)
 //       inertial M(q) qdd, coriolis C(q, qd) qd, gravity G(q), friction F(qd) and their sum,
-//       from ONE forward/backward sweep sharing the link rotations
+//       three passes sharing the link angles (about three chains: for logs, not the tick)
 //   const JointMat<S>& mass_matrix(model, data, q)               M(q) incl. armature (diagnostic)
 //   const JointVec<S>& coriolis(model, data, q, qd)              C(q, qd) qd       (diagnostic)
 //   S friction_torque(model, joint, qd)                          F_i(qd_i)
 //   void regressor(model, data, q, qd, qdd, Regressor<S>& Y)     tau = Y pi
+//   generic::inverse_dynamics, gravity, coriolis, mass_matrix, inverse_dynamics_terms
+//       the same on the generic recursion (full 3x3 rotations): the tests' reference
 //
 // Standard parameters pi (kParamsPerJoint = 14 per joint j, index 14 j + k), link j in its own
 // DH frame, inertia about the frame ORIGIN (not the COM), so the RNEA is linear in pi:
@@ -51,14 +54,25 @@
 //   vd_i  = R^T (wd_{i-1} x p + w_{i-1} x (w_{i-1} x p) + vd_{i-1}),   vd_0 = -g (gravity)
 //   F_i   = m vd_i + wd_i x h + w_i x (w_i x h),  N_i = I wd_i + w_i x (I w_i) + h x vd_i
 // and inward f_i = F_i + R f_{i+1}, n_i = N_i + R n_{i+1} + p x (R f_{i+1}), tau_i = n_i . z.
-// The split call runs three acceleration chains at once -- qdd only (w = 0), velocity
-// products only, gravity only -- because the recursion is linear in each of them.
+//
+// The recursion is written for the arm's DH structure, fixed at compile time
+// (robot/dh_structure.hpp): every R is a signed axis permutation times a rotation about z
+// (R v, R^T v: four multiplies, two adds; no 3x3 products), the zero origin terms are not
+// computed, the base link gives only n1 . z and link 2's force is not formed. One text for every
+// scalar (double, float, Q31.32); make_rnea_model refuses a description that breaks the
+// structure. Each pass carries only the inputs it is given (qd, qdd, gravity): G(q) is the
+// gravity chain alone, and the split call runs three passes -- qdd only, velocity products only,
+// gravity only -- on one set of link angles, because the recursion is linear in each of them.
+// generic::inverse_dynamics & co. are the same functions on full 3x3 rotations (any DH table):
+// the reference the tests compare against, and the regressor's kinematic chain.
 
 #include <array>
 #include <cstddef>
+#include <utility>
 
 #include "ffdrive/math.hpp"
 #include "ffdrive/robot/description.hpp"
+#include "ffdrive/robot/dh_structure.hpp"
 #include "ffdrive/robot/kinematics.hpp"
 #include "ffdrive/robot/payload.hpp"
 #include "ffdrive/types.hpp"
@@ -115,7 +129,8 @@ struct RneaModel {
 
 template <typename S>
 struct RneaData {
-  std::array<Mat3<S>, kNumJoints> rot;  // R(i-1, i) at the current q
+  std::array<S, kNumJoints> cos_theta, sin_theta;  // of theta_i = q_i + offset_i (DH recursion)
+  std::array<Mat3<S>, kNumJoints> rot;             // R(i-1, i) at the current q (generic one)
   // Per link: angular velocity, and (angular, linear) accelerations of each chain.
   std::array<Vec3<S>, kNumJoints> w, wd, vd;   // full (or one chain when split)
   std::array<Vec3<S>, kNumJoints> wd_a, vd_a;  // qdd chain
@@ -247,6 +262,11 @@ void set_link_parameters(RneaModel<S>& m, std::size_t link, const InertialParams
 
 template <typename S>
 RneaModel<S> make_rnea_model(const Description& d, const StdParams& pi) {
+  // The recursion is compiled for the arm's DH structure (robot/dh_structure.hpp, kArmShape).
+  // A description that breaks it would get wrong torques without any sign, so building its model
+  // stops here (a trap on host and target; boot code reports check_dh_structure() first).
+  if (check_dh_structure(d).error != DhError::kOk)
+    __builtin_trap();
   RneaModel<S> m{};
   m.kin = make_kinematic_model<S>(d);
   for (std::size_t j = 0; j < kNumJoints; ++j) {
@@ -294,7 +314,7 @@ S friction_torque(const RneaModel<S>& m, Eigen::Index i, S qd) {
   return m.coulomb_Nm(i) * c + m.viscous_Nms_per_rad(i) * v + m.stribeck_Nm(i) * s;
 }
 
-// --- recursion --------------------------------------------------------------------------------
+// --- the generic recursion (full 3x3 rotations): the reference the DH one is tested against --
 
 namespace rnea_detail {
 
@@ -309,8 +329,8 @@ void set_rotations(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& q) 
 
 // One RNEA pass on the rotations already in d.rot: returns n_i . z (no armature, no friction).
 template <typename S>
-void pass(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& qd, const JointVec<S>& qdd,
-          const Vec3<S>& base_acc, JointVec<S>& tau) {
+void generic_pass(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& qd,
+                  const JointVec<S>& qdd, const Vec3<S>& base_acc, JointVec<S>& tau) {
   Vec3<S> w_prev = Vec3<S>::Zero();
   Vec3<S> wd_prev = Vec3<S>::Zero();
   Vec3<S> vd_prev = base_acc;
@@ -348,12 +368,16 @@ void pass(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& qd, const Jo
 
 }  // namespace rnea_detail
 
+// The same functions on the generic recursion: no assumption on the DH table beyond Craig's
+// convention. Kept as the reference for tests (and the regressor's kinematic chain).
+namespace generic {
+
 // tau = M(q) qdd + C(q, qd) qd + G(q) + F(qd)   (paper eq. 16; armature on the diagonal)
 template <typename S>
 const JointVec<S>& inverse_dynamics(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& q,
                                     const JointVec<S>& qd, const JointVec<S>& qdd) {
   rnea_detail::set_rotations(m, d, q);
-  rnea_detail::pass(m, d, qd, qdd, Vec3<S>(-m.gravity_m_s2), d.tau);
+  rnea_detail::generic_pass(m, d, qd, qdd, Vec3<S>(-m.gravity_m_s2), d.tau);
   for (Eigen::Index i = 0; i < static_cast<Eigen::Index>(kNumJoints); ++i) {
     d.tau(i) += m.armature_kgm2(i) * qdd(i) + friction_torque(m, i, qd(i));
   }
@@ -364,7 +388,7 @@ const JointVec<S>& inverse_dynamics(const RneaModel<S>& m, RneaData<S>& d, const
 template <typename S>
 const JointVec<S>& gravity(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& q) {
   rnea_detail::set_rotations(m, d, q);
-  rnea_detail::pass(m, d, d.zero, d.zero, Vec3<S>(-m.gravity_m_s2), d.tau);
+  rnea_detail::generic_pass(m, d, d.zero, d.zero, Vec3<S>(-m.gravity_m_s2), d.tau);
   return d.tau;
 }
 
@@ -373,7 +397,7 @@ template <typename S>
 const JointVec<S>& coriolis(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& q,
                             const JointVec<S>& qd) {
   rnea_detail::set_rotations(m, d, q);
-  rnea_detail::pass(m, d, qd, d.zero, Vec3<S>(Vec3<S>::Zero()), d.tau);
+  rnea_detail::generic_pass(m, d, qd, d.zero, Vec3<S>(Vec3<S>::Zero()), d.tau);
   return d.tau;
 }
 
@@ -384,7 +408,7 @@ const JointMat<S>& mass_matrix(const RneaModel<S>& m, RneaData<S>& d, const Join
   JointVec<S> unit = JointVec<S>::Zero();
   for (Eigen::Index j = 0; j < static_cast<Eigen::Index>(kNumJoints); ++j) {
     unit(j) = S(1);
-    rnea_detail::pass(m, d, d.zero, unit, Vec3<S>(Vec3<S>::Zero()), d.tau);
+    rnea_detail::generic_pass(m, d, d.zero, unit, Vec3<S>(Vec3<S>::Zero()), d.tau);
     d.mass.col(j) = d.tau;
     d.mass(j, j) += m.armature_kgm2(j);
     unit(j) = S(0);
@@ -462,6 +486,398 @@ const TorqueTerms<S>& inverse_dynamics_terms(const RneaModel<S>& m, RneaData<S>&
   return d.terms;
 }
 
+}  // namespace generic
+
+// --- recursion on the DH structure (the one every scalar runs) ---------------------------------
+
+namespace rnea_detail {
+
+// Which origin components a row has (robot/dh_structure.hpp): bit 0 x = a, bit 1 y = -+d
+// (alpha = +-pi/2), bit 2 z = d (alpha = 0).
+constexpr int origin_mask(const LinkShape& s) {
+  return (s.has_a ? 1 : 0) | (s.has_d && s.twist != Twist::kZero ? 2 : 0) |
+         (s.has_d && s.twist == Twist::kZero ? 4 : 0);
+}
+
+// R^T v = RotZ(theta)^T P^T v (four multiplies, two adds).
+template <Twist T, typename S>
+inline Vec3<S> rot_t(const Vec3<S>& v, S c, S s) {
+  if constexpr (T == Twist::kZero) {
+    return Vec3<S>(c * v.x() + s * v.y(), c * v.y() - s * v.x(), v.z());
+  } else if constexpr (T == Twist::kMinus90) {  // P^T v = (vx, -vz, vy)
+    return Vec3<S>(c * v.x() - s * v.z(), -(c * v.z()) - s * v.x(), v.y());
+  } else {  // P^T v = (vx, vz, -vy)
+    return Vec3<S>(c * v.x() + s * v.z(), c * v.z() - s * v.x(), -v.y());
+  }
+}
+
+// R^T (0, 0, z).
+template <Twist T, typename S>
+inline Vec3<S> rot_t_z(S z, S c, S s) {
+  if constexpr (T == Twist::kZero) {
+    return Vec3<S>(S(0), S(0), z);
+  } else if constexpr (T == Twist::kMinus90) {
+    return Vec3<S>(-(s * z), -(c * z), S(0));
+  } else {
+    return Vec3<S>(s * z, c * z, S(0));
+  }
+}
+
+// R v = P RotZ(theta) v.
+template <Twist T, typename S>
+inline Vec3<S> rot(const Vec3<S>& v, S c, S s) {
+  const S ux = c * v.x() - s * v.y();
+  const S uy = s * v.x() + c * v.y();
+  if constexpr (T == Twist::kZero) {
+    return Vec3<S>(ux, uy, v.z());
+  } else if constexpr (T == Twist::kMinus90) {
+    return Vec3<S>(ux, v.z(), -uy);
+  } else {
+    return Vec3<S>(ux, -v.z(), uy);
+  }
+}
+
+// (R v) . z
+template <Twist T, typename S>
+inline S rot_z(const Vec3<S>& v, S c, S s) {
+  if constexpr (T == Twist::kZero) {
+    return v.z();
+  } else if constexpr (T == Twist::kMinus90) {
+    return -(s * v.x() + c * v.y());
+  } else {
+    return s * v.x() + c * v.y();
+  }
+}
+
+// acc += a x p, p with the components of Mask only.
+template <int Mask, typename S>
+inline void add_a_cross_p(Vec3<S>& acc, const Vec3<S>& a, const Vec3<S>& p) {
+  if constexpr (Mask == 1) {
+    acc.y() += a.z() * p.x();
+    acc.z() -= a.y() * p.x();
+  } else if constexpr (Mask == 2) {
+    acc.x() -= a.z() * p.y();
+    acc.z() += a.x() * p.y();
+  } else if constexpr (Mask == 4) {
+    acc.x() += a.y() * p.z();
+    acc.y() -= a.x() * p.z();
+  } else if constexpr (Mask != 0) {
+    acc += a.cross(p);
+  }
+}
+
+// acc += p x b = acc - b x p.
+template <int Mask, typename S>
+inline void add_p_cross_b(Vec3<S>& acc, const Vec3<S>& p, const Vec3<S>& b) {
+  if constexpr (Mask == 1) {
+    acc.y() -= b.z() * p.x();
+    acc.z() += b.y() * p.x();
+  } else if constexpr (Mask == 2) {
+    acc.x() += b.z() * p.y();
+    acc.z() -= b.x() * p.y();
+  } else if constexpr (Mask == 4) {
+    acc.x() -= b.y() * p.z();
+    acc.y() += b.x() * p.z();
+  } else if constexpr (Mask != 0) {
+    acc += p.cross(b);
+  }
+}
+
+// acc += w x (w x p) = w (w . p) - p |w|^2, p along one axis k: p_k (w_k w - |w|^2 e_k).
+template <int Mask, typename S>
+inline void add_w_cross_w_cross_p(Vec3<S>& acc, const Vec3<S>& w, const Vec3<S>& p) {
+  if constexpr (Mask == 1) {
+    const S t = p.x() * w.x();
+    acc.x() -= p.x() * (w.y() * w.y() + w.z() * w.z());
+    acc.y() += t * w.y();
+    acc.z() += t * w.z();
+  } else if constexpr (Mask == 2) {
+    const S t = p.y() * w.y();
+    acc.x() += t * w.x();
+    acc.y() -= p.y() * (w.x() * w.x() + w.z() * w.z());
+    acc.z() += t * w.z();
+  } else if constexpr (Mask == 4) {
+    const S t = p.z() * w.z();
+    acc.x() += t * w.x();
+    acc.y() += t * w.y();
+    acc.z() -= p.z() * (w.x() * w.x() + w.y() * w.y());
+  } else if constexpr (Mask != 0) {
+    acc += w.cross(w.cross(p));
+  }
+}
+
+// Which inputs a pass carries; a term whose inputs are all zero is not computed (exact zeros).
+template <bool Vel, bool Acc, bool Grav>
+struct Inputs {
+  static constexpr bool kVel = Vel;    // qd (velocity products)
+  static constexpr bool kAcc = Acc;    // qdd
+  static constexpr bool kGrav = Grav;  // base acceleration -g
+  // wd_i is non-zero from link 1 on with qd or qdd.
+  static constexpr bool wd_live(std::size_t i) { return i == 0 ? kAcc : (kVel || kAcc); }
+  // vd_i: gravity, or an origin offset at or before row i that qd / qdd accelerates.
+  static constexpr bool vd_live(std::size_t i) {
+    if (kGrav)
+      return true;
+    if (!(kVel || kAcc))
+      return false;
+    for (std::size_t j = 1; j <= i; ++j) {
+      if (origin_mask(kArmShape[j]) != 0)
+        return true;
+    }
+    return false;
+  }
+};
+
+template <typename S>
+struct Chain {
+  Vec3<S> w, wd, vd;  // of the previous link; link 0's w and wd are along z: w.z(), wd.z()
+  S n0_z;             // link 0's own moment about its axis (the base needs n1 . z only)
+};
+
+// Outward step of link I: its velocity and accelerations from link I-1, then its wrench
+// F_I = m vd + wd x h + w x (w x h), N_I = I wd + w x (I w) + h x vd into d.f[I], d.n[I].
+template <std::size_t I, typename In, typename S>
+inline void outward(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& qd,
+                    const JointVec<S>& qdd, Chain<S>& ch) {
+  constexpr LinkShape kShape = kArmShape[I];
+  constexpr Twist kT = kShape.twist;
+  constexpr bool kWd = In::wd_live(I);
+  constexpr bool kVd = In::vd_live(I);
+  [[maybe_unused]] constexpr Eigen::Index e = static_cast<Eigen::Index>(I);
+  [[maybe_unused]] const S c = d.cos_theta[I];
+  [[maybe_unused]] const S s = d.sin_theta[I];
+  [[maybe_unused]] const Vec3<S>& h = m.first_moment_kgm[I];
+  [[maybe_unused]] const Mat3<S>& inertia = m.inertia_origin_kgm2[I];
+  if constexpr (I == 0) {
+    // Base link: w = qd z, wd = qdd z (no parent motion), vd = R^T (-g); of its wrench only
+    // n . z = Izz qdd + (h x vd) . z (w x (I w) has no z component for w along z).
+    if constexpr (In::kGrav)
+      ch.vd = rot_t<kT>(Vec3<S>(-m.gravity_m_s2), c, s);
+    if constexpr (In::kVel)
+      ch.w.z() = qd(e);
+    if constexpr (In::kAcc)
+      ch.wd.z() = qdd(e);
+    if constexpr (In::kAcc && In::kGrav) {
+      ch.n0_z = inertia(2, 2) * qdd(e) + (h.x() * ch.vd.y() - h.y() * ch.vd.x());
+    } else if constexpr (In::kAcc) {
+      ch.n0_z = inertia(2, 2) * qdd(e);
+    } else if constexpr (In::kGrav) {
+      ch.n0_z = h.x() * ch.vd.y() - h.y() * ch.vd.x();
+    }
+    return;
+  } else {
+    constexpr int kMask = origin_mask(kShape);
+    [[maybe_unused]] const Vec3<S>& p = m.kin.origin_m[I];
+    Vec3<S> w, wr, wd, vd;
+    // Angular velocity: w = R^T w_prev + qd z (link 0's w is along z).
+    if constexpr (In::kVel) {
+      if constexpr (I == 1)
+        wr = rot_t_z<kT>(ch.w.z(), c, s);
+      else
+        wr = rot_t<kT>(ch.w, c, s);
+      w = wr;
+      w.z() += qd(e);
+    }
+    // Angular acceleration: wd = R^T wd_prev + (R^T w_prev) x qd z + qdd z.
+    if constexpr (kWd) {
+      if constexpr (In::wd_live(I - 1)) {
+        if constexpr (I == 1)
+          wd = rot_t_z<kT>(ch.wd.z(), c, s);
+        else
+          wd = rot_t<kT>(ch.wd, c, s);
+        if constexpr (In::kVel) {
+          wd.x() += wr.y() * qd(e);
+          wd.y() -= wr.x() * qd(e);
+        }
+      } else {
+        // Only the velocity product (link 0's wd is zero without qdd).
+        wd = Vec3<S>(wr.y() * qd(e), -(wr.x() * qd(e)), S(0));
+      }
+      if constexpr (In::kAcc)
+        wd.z() += qdd(e);
+    }
+    // Linear acceleration of the origin: vd = R^T (vd_prev + wd_prev x p + w_prev x (w_prev x p)).
+    if constexpr (kVd) {
+      static_assert(I > 1 || kMask == 0, "J1's and J2's rows have no origin offset");
+      if constexpr (In::vd_live(I - 1)) {
+        Vec3<S> a = ch.vd;
+        if constexpr (In::wd_live(I - 1))
+          add_a_cross_p<kMask>(a, ch.wd, p);
+        if constexpr (In::kVel)
+          add_w_cross_w_cross_p<kMask>(a, ch.w, p);
+        vd = rot_t<kT>(a, c, s);
+      } else {
+        // The first offset row that qd / qdd accelerate (wd_prev is live here).
+        Vec3<S> a(S(0), S(0), S(0));
+        add_a_cross_p<kMask>(a, ch.wd, p);
+        if constexpr (In::kVel)
+          add_w_cross_w_cross_p<kMask>(a, ch.w, p);
+        vd = rot_t<kT>(a, c, s);
+      }
+    }
+    // The link's wrench about its origin (link 1's force is never needed: J2's row has no
+    // offset, so it adds nothing to n0 . z).
+    constexpr bool kForce = I >= 2;
+    Vec3<S>& f = d.f[I];
+    Vec3<S>& n = d.n[I];
+    if constexpr (kVd) {
+      if constexpr (kForce)
+        f = m.mass_kg[I] * vd;
+      n = h.cross(vd);
+      if constexpr (kWd) {
+        if constexpr (kForce)
+          f += wd.cross(h);
+        n += inertia * wd;
+      }
+    } else if constexpr (kWd) {
+      if constexpr (kForce)
+        f = wd.cross(h);
+      n = inertia * wd;
+    } else {
+      f.setZero();
+      n.setZero();
+    }
+    if constexpr (In::kVel) {
+      if constexpr (kForce)
+        f += w.cross(w.cross(h));
+      n += w.cross(inertia * w);
+    }
+    if constexpr (In::kVel)
+      ch.w = w;
+    if constexpr (kWd)
+      ch.wd = wd;
+    if constexpr (kVd)
+      ch.vd = vd;
+  }
+}
+
+// Inward step into link I: f_I = F_I + R f_{I+1}, n_I = N_I + R n_{I+1} + p x (R f_{I+1}),
+// tau_I = n_I . z. Link 1's force is not needed (row 2 of J2 has no offset), link 0 only n . z.
+template <std::size_t I, typename S>
+inline void inward(const RneaModel<S>& m, RneaData<S>& d, const Chain<S>& ch, JointVec<S>& tau) {
+  constexpr Eigen::Index e = static_cast<Eigen::Index>(I);
+  (void)m;
+  (void)ch;
+  if constexpr (I + 1 == kNumJoints) {
+    tau(e) = d.n[I].z();
+  } else {
+    constexpr LinkShape kChild = kArmShape[I + 1];
+    constexpr Twist kT = kChild.twist;
+    const S c = d.cos_theta[I + 1];
+    const S s = d.sin_theta[I + 1];
+    if constexpr (I == 0) {
+      tau(e) = ch.n0_z + rot_z<kT>(d.n[1], c, s);
+    } else {
+      constexpr int kMask = origin_mask(kChild);
+      const Vec3<S> fc = rot<kT>(d.f[I + 1], c, s);
+      d.n[I] += rot<kT>(d.n[I + 1], c, s);
+      add_p_cross_b<kMask>(d.n[I], m.kin.origin_m[I + 1], fc);
+      if constexpr (I > 1)
+        d.f[I] += fc;
+      tau(e) = d.n[I].z();
+    }
+  }
+}
+
+template <typename In, typename S, std::size_t... I>
+inline void dh_pass(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& qd,
+                    const JointVec<S>& qdd, JointVec<S>& tau, std::index_sequence<I...>) {
+  Chain<S> ch;
+  ch.w.setZero();
+  ch.wd.setZero();
+  ch.vd.setZero();
+  ch.n0_z = S(0);
+  (outward<I, In>(m, d, qd, qdd, ch), ...);
+  (inward<kNumJoints - 1 - I>(m, d, ch, tau), ...);
+}
+
+// One RNEA pass on the angles already in d.cos_theta / d.sin_theta: n_i . z (no armature, no
+// friction). In says which of qd, qdd, gravity the pass carries (the others are zero).
+template <typename In, typename S>
+inline void pass(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& qd,
+                 const JointVec<S>& qdd, JointVec<S>& tau) {
+  dh_pass<In>(m, d, qd, qdd, tau, std::make_index_sequence<kNumJoints>{});
+}
+
+template <typename S>
+inline void set_angles(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& q) {
+  for (std::size_t i = 0; i < kNumJoints; ++i) {
+    math::sincos(q(static_cast<Eigen::Index>(i)) + m.kin.offset_rad[i], d.sin_theta[i],
+                 d.cos_theta[i]);
+  }
+}
+
+using Full = Inputs<true, true, true>;
+using AccOnly = Inputs<false, true, false>;
+using VelOnly = Inputs<true, false, false>;
+using GravOnly = Inputs<false, false, true>;
+
+}  // namespace rnea_detail
+
+// tau = M(q) qdd + C(q, qd) qd + G(q) + F(qd)   (paper eq. 16; armature on the diagonal): one
+// chain.
+template <typename S>
+const JointVec<S>& inverse_dynamics(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& q,
+                                    const JointVec<S>& qd, const JointVec<S>& qdd) {
+  rnea_detail::set_angles(m, d, q);
+  rnea_detail::pass<rnea_detail::Full>(m, d, qd, qdd, d.tau);
+  for (Eigen::Index i = 0; i < static_cast<Eigen::Index>(kNumJoints); ++i) {
+    d.tau(i) += m.armature_kgm2(i) * qdd(i) + friction_torque(m, i, qd(i));
+  }
+  return d.tau;
+}
+
+// G(q)   (paper eq. 11): the gravity chain alone (no rotation rates).
+template <typename S>
+const JointVec<S>& gravity(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& q) {
+  rnea_detail::set_angles(m, d, q);
+  rnea_detail::pass<rnea_detail::GravOnly>(m, d, d.zero, d.zero, d.tau);
+  return d.tau;
+}
+
+// C(q, qd) qd, centrifugal and Coriolis (diagnostic).
+template <typename S>
+const JointVec<S>& coriolis(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& q,
+                            const JointVec<S>& qd) {
+  rnea_detail::set_angles(m, d, q);
+  rnea_detail::pass<rnea_detail::VelOnly>(m, d, qd, d.zero, d.tau);
+  return d.tau;
+}
+
+// M(q), armature included (diagnostic): one acceleration-only pass per column.
+template <typename S>
+const JointMat<S>& mass_matrix(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& q) {
+  rnea_detail::set_angles(m, d, q);
+  JointVec<S> unit = JointVec<S>::Zero();
+  for (Eigen::Index j = 0; j < static_cast<Eigen::Index>(kNumJoints); ++j) {
+    unit(j) = S(1);
+    rnea_detail::pass<rnea_detail::AccOnly>(m, d, d.zero, unit, d.tau);
+    d.mass.col(j) = d.tau;
+    d.mass(j, j) += m.armature_kgm2(j);
+    unit(j) = S(0);
+  }
+  return d.mass;
+}
+
+// The four terms of eq. 16 separately: three passes (qdd only, velocity products only, gravity
+// only; the recursion is linear in each) on one set of link angles. About three times the one
+// chain: the tick runs inverse_dynamics(), this is for diagnostics and logs.
+template <typename S>
+const TorqueTerms<S>& inverse_dynamics_terms(const RneaModel<S>& m, RneaData<S>& d,
+                                             const JointVec<S>& q, const JointVec<S>& qd,
+                                             const JointVec<S>& qdd) {
+  rnea_detail::set_angles(m, d, q);
+  rnea_detail::pass<rnea_detail::AccOnly>(m, d, d.zero, qdd, d.terms.inertial);
+  rnea_detail::pass<rnea_detail::VelOnly>(m, d, qd, d.zero, d.terms.coriolis);
+  rnea_detail::pass<rnea_detail::GravOnly>(m, d, d.zero, d.zero, d.terms.gravity);
+  for (Eigen::Index i = 0; i < static_cast<Eigen::Index>(kNumJoints); ++i) {
+    d.terms.inertial(i) += m.armature_kgm2(i) * qdd(i);
+    d.terms.friction(i) = friction_torque(m, i, qd(i));
+  }
+  d.terms.total = d.terms.inertial + d.terms.coriolis + d.terms.gravity + d.terms.friction;
+  return d.terms;
+}
+
 // --- regressor --------------------------------------------------------------------------------
 
 // tau = Y(q, qd, qdd) pi with pi laid out as standard_parameters(). Uses the full chain in
@@ -472,7 +888,7 @@ void regressor(const RneaModel<S>& m, RneaData<S>& d, const JointVec<S>& q, cons
                const JointVec<S>& qdd, Regressor<S>& y) {
   rnea_detail::set_rotations(m, d, q);
   // Kinematic chain only (wrenches from pass() are discarded).
-  rnea_detail::pass(m, d, qd, qdd, Vec3<S>(-m.gravity_m_s2), d.tau);
+  rnea_detail::generic_pass(m, d, qd, qdd, Vec3<S>(-m.gravity_m_s2), d.tau);
   y.setZero();
   using Block = Eigen::Matrix<S, 3, 10>;
   for (std::size_t j = 0; j < kNumJoints; ++j) {
