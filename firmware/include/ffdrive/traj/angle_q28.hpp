@@ -50,10 +50,18 @@ inline AngleStatus rad_to_q28(S angle_rad, angle_q28& out) {
 }
 
 // Q3.28 (or any Q.28 sum held in int64, e.g. a five-point difference sum) -> rad as S.
-// The integer part and the fraction are converted separately so a fixed-point S never has to
-// hold the raw LSB count, only values of the size of the result.
+// What the tick converts -- angles, their per-tick steps, position errors, difference sums --
+// fits an int32 (|x| < 8 rad): that value converts in one int32 -> S conversion and one
+// multiply by 2^-28 (a power of two: exact in float and double, 16 LSB in Q31.32, so exact there
+// too; in float the result is rounded once instead of twice). Larger values, e.g. an estimate
+// run beyond the joint limits, take the general path: the integer part and the fraction
+// converted separately, so a fixed-point S never has to hold the raw LSB count.
 template <typename S>
 inline S q28_to_rad(std::int64_t value_q28) {
+  if (value_q28 >= -std::int64_t{INT32_MAX} && value_q28 <= std::int64_t{INT32_MAX}) {
+    constexpr S kRadPerLsb = S(1.0 / static_cast<double>(kQ28One));
+    return S(static_cast<std::int32_t>(value_q28)) * kRadPerLsb;
+  }
   const bool negative = value_q28 < 0;
   // Magnitude in unsigned arithmetic: well defined even for INT64_MIN.
   const std::uint64_t mag = negative ? std::uint64_t{0} - static_cast<std::uint64_t>(value_q28)
