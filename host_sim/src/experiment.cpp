@@ -35,10 +35,7 @@ control::ControllerStatus<double> status_to_double(const control::ControllerStat
   d.qd_rad_s = to_double(s.qd_rad_s);
   d.error_rad = to_double(s.error_rad);
   d.torque.pd = to_double(s.torque.pd);
-  d.torque.gravity = to_double(s.torque.gravity);
-  d.torque.inertial = to_double(s.torque.inertial);
-  d.torque.coriolis = to_double(s.torque.coriolis);
-  d.torque.friction = to_double(s.torque.friction);
+  d.torque.feedforward = to_double(s.torque.feedforward);
   d.torque.command = to_double(s.torque.command);
   d.saturated_mask = s.saturated_mask;
   d.saturated_ticks = s.saturated_ticks;
@@ -87,7 +84,9 @@ ExperimentResult run(const std::vector<JointVec<double>>& q_points, const Experi
   plant.reset(q_points.front());
   hal::InProcessHal hal;
 
-  // Each tick: the plant's encoders in, the controller, the torque out, 1 ms of plant.
+  // Each tick: the plant's encoders in, the controller, the torque out, 1 ms of plant; the log
+  // takes the feedforward's four terms apart from the controller after its tick.
+  const auto terms_ws = std::make_unique<robot::RneaData<S>>();
   std::uint32_t tick = 0;
   bool powered = false;
   auto step = [&]() {
@@ -124,10 +123,11 @@ ExperimentResult run(const std::vector<JointVec<double>>& q_points, const Experi
     row.qdd_ref_rad_s2 = to_double(st.qdd_ref_rad_s2);
     row.q_meas_rad = to_double(st.q_rad);
     row.tau_pd_Nm = to_double(st.torque.pd);
-    row.tau_gravity_Nm = to_double(st.torque.gravity);
-    row.tau_inertial_Nm = to_double(st.torque.inertial);
-    row.tau_coriolis_Nm = to_double(st.torque.coriolis);
-    row.tau_friction_Nm = to_double(st.torque.friction);
+    const control::FeedforwardTerms<S> ff = ctrl.feedforward_terms(*terms_ws);
+    row.tau_gravity_Nm = to_double(ff.gravity);
+    row.tau_inertial_Nm = to_double(ff.inertial);
+    row.tau_coriolis_Nm = to_double(ff.coriolis);
+    row.tau_friction_Nm = to_double(ff.friction);
     row.tau_command_Nm = to_double(st.torque.command);
     res.log.push_back(row);
     plant.advance_1ms();

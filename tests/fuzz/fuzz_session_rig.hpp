@@ -105,9 +105,7 @@ struct SessionRig {
     const auto& st = session->controller().status();
     // The controller's own command: finite, inside the limit, slewed.
     FUZZ_CHECK(all_finite(st.torque.command));
-    FUZZ_CHECK(all_finite(st.torque.pd) && all_finite(st.torque.gravity) &&
-               all_finite(st.torque.inertial) && all_finite(st.torque.coriolis) &&
-               all_finite(st.torque.friction));
+    FUZZ_CHECK(all_finite(st.torque.pd) && all_finite(st.torque.feedforward));
     FUZZ_CHECK(all_finite(st.q_ref_rad) && all_finite(st.qd_ref_rad_s) &&
                all_finite(st.qdd_ref_rad_s2));
     for (Eigen::Index j = 0; j < 6; ++j)

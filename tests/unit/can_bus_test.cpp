@@ -259,9 +259,7 @@ TEST(CanSession, CommandFramesCarryTheSplitTorque) {
   for (std::size_t j = 0; j < kNumJoints; ++j) {
     const auto i = static_cast<Eigen::Index>(j);
     const double motor = static_cast<double>(st.torque.command(i) / cfg.gear_ratio(i));
-    const double ff = static_cast<double>((st.torque.gravity(i) + st.torque.inertial(i) +
-                                           st.torque.coriolis(i) + st.torque.friction(i)) /
-                                          cfg.gear_ratio(i));
+    const double ff = static_cast<double>(st.torque.feedforward(i) / cfg.gear_ratio(i));
     EXPECT_NEAR(last.target_torque_uNm[j] + last.torque_offset_uNm[j], motor * 1e6, 2.0) << j;
     EXPECT_NEAR(last.torque_offset_uNm[j], ff * 1e6, 1.0) << j;
     // The drive applied exactly target + offset.

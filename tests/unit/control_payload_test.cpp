@@ -209,7 +209,9 @@ TEST(ControllerPayload, RefusedWhileTrackingAppliedWhileHolding) {
   EXPECT_EQ(r.ctrl.model().inertia_origin_kgm2[5], ref.inertia_origin_kgm2[5]);
   // This very tick's gravity feedforward is the new model's at the held reference.
   const JointVec<double> g = gravity_with(three, st.q_ref_rad);
-  EXPECT_LT((st.torque.gravity - g).cwiseAbs().maxCoeff(), 1e-9);
+  robot::RneaData<double> ws;
+  EXPECT_LT((r.ctrl.feedforward_terms(ws).gravity - g).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_LT((st.torque.feedforward - g).cwiseAbs().maxCoeff(), 1e-9);
   // And the arm, which carries 3 kg, is now held without its sag.
   r.run(3000);
   const JointVec<double> held = r.ctrl.status().error_rad;

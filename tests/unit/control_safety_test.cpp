@@ -248,7 +248,7 @@ void expect_category1(Rig& r, Fault f, bool cause_persists, Tick&& tick, int min
     ASSERT_TRUE(r.out.power_stage_on) << "hold tick " << k;
     ASSERT_FALSE(st.fault_torque_off) << "hold tick " << k;
     const JointVec<double> g = robot::gravity(r.model, data, st.q_rad);
-    ASSERT_LT((st.torque.gravity - g).cwiseAbs().maxCoeff(), 1e-9) << "hold tick " << k;
+    ASSERT_LT((st.torque.feedforward - g).cwiseAbs().maxCoeff(), 1e-9) << "hold tick " << k;
     ASSERT_LT((st.error_rad - (q_latch - st.q_rad)).cwiseAbs().maxCoeff(), 1e-9)
         << "PD to the position at the latch, hold tick " << k;
   }
@@ -1014,7 +1014,7 @@ TEST(Safety, ATorqueStepIsSlewedByExactlyAQuarterOfThePeakATick) {
     for (Eigen::Index i = 0; i < 2; ++i) {
       const auto& dr = robot::nominal().drives[static_cast<std::size_t>(i)];
       const double rate = 0.25 * dr.peak_joint_torque_Nm();  // docs/architecture.md, Output
-      demand[i] = std::clamp(st.torque.pd(i) + st.torque.gravity(i), -dr.peak_joint_torque_Nm(),
+      demand[i] = std::clamp(st.torque.pd(i) + st.torque.feedforward(i), -dr.peak_joint_torque_Nm(),
                              dr.peak_joint_torque_Nm());
       const double step = st.torque.command(i) - r.prev_cmd(i);
       const double wanted = demand[i] - r.prev_cmd(i);

@@ -115,15 +115,24 @@ struct ControllerConfig {
   std::uint32_t stuck_ticks = 2;
 };
 
-// Torque terms of one tick, kept apart for telemetry and logs (joint side, N·m).
+// Torque of one tick, feedback and feedforward apart (joint side, N·m).
 template <typename S>
 struct TorqueBreakdown {
   JointVec<S> pd = JointVec<S>::Zero();
-  JointVec<S> gravity = JointVec<S>::Zero();
-  JointVec<S> inertial = JointVec<S>::Zero();
-  JointVec<S> coriolis = JointVec<S>::Zero();
-  JointVec<S> friction = JointVec<S>::Zero();
+  // The feedforward the tick applied: none (pd), G(q*) (gravity, and the category-1 hold's G(q)),
+  // M q̈* + C q̇* + G + F in one RNEA chain (complete), or both laws blended.
+  JointVec<S> feedforward = JointVec<S>::Zero();
   JointVec<S> command = JointVec<S>::Zero();  // after saturation
+};
+
+// The feedforward's four terms of eq. 16 apart, each weighted as the tick applied it
+// (Controller::feedforward_terms, for logs and telemetry: computed outside the tick).
+template <typename S>
+struct FeedforwardTerms {
+  JointVec<S> gravity = JointVec<S>::Zero();   // G(q*)
+  JointVec<S> inertial = JointVec<S>::Zero();  // M(q*) q̈*, armature included
+  JointVec<S> coriolis = JointVec<S>::Zero();  // C(q*, q̇*) q̇*
+  JointVec<S> friction = JointVec<S>::Zero();  // F(q̇*)
 };
 
 enum class Stage : std::uint8_t { kEncoders, kReference, kFeedforward, kFeedback, kOutput };

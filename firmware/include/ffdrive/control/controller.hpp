@@ -3,7 +3,7 @@
 //
 //   encoder counts -> joint angles (gear, zero, sense; integers)
 //   -> reference (q*, q̇*, q̈*) from the difference queue (or the held point)
-//   -> feedforward by method: none | G(q*) | M(q*)q̈* + C(q*, q̇*)q̇* + G(q*) + F(q̇*)
+//   -> feedforward by method: none | G(q*) | M(q*)q̈* + C(q*, q̇*)q̇* + G(q*) + F(q̇*) (one chain)
 //   -> PD on the measured state -> torque limits -> motor torque commands
 //
 // `Controller<S>` is templated on the scalar (double reference, float on the M4F, fixed point
@@ -218,6 +218,23 @@ class Controller {
   bool has_load_data() const { return has_load_data_; }
   bool payload_pending() const { return payload_pending_.load(std::memory_order_acquire); }
   const typename Feedforward<S>::Model& model() const { return feedforward_.model(); }
+
+  // The last tick's feedforward as the four terms of eq. 16 apart — G(q*), M(q*)q̈*,
+  // C(q*, q̇*)q̇*, F(q̇*) — at the point the tick evaluated, each weighted as the tick applied it
+  // (zero where the method applies none; the category-1 hold's G(q) as gravity). Their sum is
+  // status().torque.feedforward to rounding. For logs and telemetry, between ticks: the split
+  // costs about three RNEA chains where the tick computes one. `ws` is the caller's workspace.
+  FeedforwardTerms<S> feedforward_terms(robot::RneaData<S>& ws) const {
+    FeedforwardTerms<S> t;
+    if (ff_weight_gravity_ == S(0) && ff_weight_motion_ == S(0))
+      return t;
+    const robot::TorqueTerms<S>& terms = feedforward_.terms(ws, ff_q_, ff_qd_, ff_qdd_);
+    t.gravity = terms.gravity * ff_weight_gravity_;
+    t.inertial = terms.inertial * ff_weight_motion_;
+    t.coriolis = terms.coriolis * ff_weight_motion_;
+    t.friction = terms.friction * ff_weight_motion_;
+    return t;
+  }
 
   Refusal clear_fault() {
     if (status_.state == State::kFault && active_causes() != 0u) {
@@ -629,51 +646,58 @@ class Controller {
 
   void compute_feedforward() {
     auto& tq = status_.torque;
-    tq.inertial.setZero();
-    tq.coriolis.setZero();
-    tq.friction.setZero();
     if (fault_holding()) {
       // Category 1: hold the arm against gravity on the measured state (the reference is gone).
-      const JointVec<S> zero = JointVec<S>::Zero();
-      tq.gravity = feedforward_.terms(status_.q_rad, zero, zero).gravity;
+      ff_q_ = status_.q_rad;
+      ff_qd_.setZero();
+      ff_qdd_.setZero();
+      ff_weight_gravity_ = S(1);
+      ff_weight_motion_ = S(0);
+      tq.feedforward = feedforward_.gravity(ff_q_);
       return;
     }
+    ff_weight_gravity_ = S(0);
+    ff_weight_motion_ = S(0);
     if (!torque_enabled(status_.state)) {
-      tq.gravity.setZero();
+      tq.feedforward.setZero();
       return;
     }
-    // One sweep gives every term on the reference (never on the measured state, paper eq. 16–17).
-    // The current loops hold this torque for the whole tick [t_k, t_k + T), so the reference
-    // is taken at the middle of the tick, t_k + T/2 (Taylor step; the jerk from the backward
-    // difference of q̈*). Evaluated at t_k, the applied acceleration lags the path by T/2,
-    // i.e. jerk·T/2 of acceleration error all through the S-curve's jerk phases.
-    JointVec<S> q_mid = status_.q_ref_rad;
-    JointVec<S> qd_mid = qd_ref_;
-    JointVec<S> qdd_mid = qdd_ref_;
+    // On the reference, never on the measured state (paper eq. 16–17). The current loops hold
+    // this torque for the whole tick [t_k, t_k + T), so the reference is taken at the middle of
+    // the tick, t_k + T/2 (Taylor step; the jerk from the backward difference of q̈*).
+    // Evaluated at t_k, the applied acceleration lags the path by T/2, i.e. jerk·T/2 of
+    // acceleration error all through the S-curve's jerk phases.
     if (config_.feedforward_half_tick_lead) {
       for (Eigen::Index j = 0; j < kN; ++j) {
         const S dqdd = qdd_ref_(j) - prev_qdd_ref_(j);  // = jerk·T
-        q_mid(j) = q_mid(j) + qd_ref_(j) * half_T_ + qdd_ref_(j) * half_T2_over_2_;
-        qd_mid(j) = qd_mid(j) + qdd_ref_(j) * half_T_;
-        qdd_mid(j) = qdd_mid(j) + dqdd * half_;
+        ff_q_(j) = status_.q_ref_rad(j) + qd_ref_(j) * half_T_ + qdd_ref_(j) * half_T2_over_2_;
+        ff_qd_(j) = qd_ref_(j) + qdd_ref_(j) * half_T_;
+        ff_qdd_(j) = qdd_ref_(j) + dqdd * half_;
       }
+    } else {
+      ff_q_ = status_.q_ref_rad;
+      ff_qd_ = qd_ref_;
+      ff_qdd_ = qdd_ref_;
     }
     prev_qdd_ref_ = qdd_ref_;
-    // Only what the method applies is computed (the split sweep costs about twice a gravity
-    // pass); during a method blend both laws are in play, so the split sweep runs.
+    // Only what the method applies is computed: nothing, G alone, or the one RNEA chain of
+    // eq. 16. During a method blend both laws are in play: the chain and G apart.
     if (blend_left_ == 0u) {
       switch (status_.method) {
         case Method::kPd:
-          tq.gravity.setZero();
+          tq.feedforward.setZero();
           return;
         case Method::kGravity:
-          tq.gravity = feedforward_.gravity(q_mid);
+          ff_weight_gravity_ = S(1);
+          tq.feedforward = feedforward_.gravity(ff_q_);
           return;
         case Method::kComplete:
-          break;
+          ff_weight_gravity_ = S(1);
+          ff_weight_motion_ = S(1);
+          tq.feedforward = feedforward_.total(ff_q_, ff_qd_, ff_qdd_);
+          return;
       }
     }
-    const auto& terms = feedforward_.terms(q_mid, qd_mid, qdd_mid);
     S w_new = S(1);
     if (blend_left_ > 0u) {
       w_new = S(1) - S(static_cast<float>(blend_left_)) /
@@ -681,12 +705,14 @@ class Controller {
       --blend_left_;
     }
     const S w_old = S(1) - w_new;
-    const S g = weight(status_.method, true) * w_new + weight(method_from_, true) * w_old;
-    const S d = weight(status_.method, false) * w_new + weight(method_from_, false) * w_old;
-    tq.gravity = terms.gravity * g;
-    tq.inertial = terms.inertial * d;
-    tq.coriolis = terms.coriolis * d;
-    tq.friction = terms.friction * d;
+    ff_weight_gravity_ = weight(status_.method, true) * w_new + weight(method_from_, true) * w_old;
+    ff_weight_motion_ = weight(status_.method, false) * w_new + weight(method_from_, false) * w_old;
+    tq.feedforward = feedforward_.total(ff_q_, ff_qd_, ff_qdd_);  // copied: G reuses the workspace
+    const JointVec<S>& g = feedforward_.gravity(ff_q_);
+    for (Eigen::Index j = 0; j < kN; ++j) {
+      tq.feedforward(j) =
+          g(j) * ff_weight_gravity_ + (tq.feedforward(j) - g(j)) * ff_weight_motion_;
+    }
   }
 
   // Share of the gravity term (gravity = true) or of the motion terms in each method.
@@ -741,7 +767,7 @@ class Controller {
     for (Eigen::Index j = 0; j < kN; ++j) {
       S t = S(0);
       if (producing) {
-        t = tq.pd(j) + tq.gravity(j) + tq.inertial(j) + tq.coriolis(j) + tq.friction(j);
+        t = tq.pd(j) + tq.feedforward(j);
         if (!(t == t)) {  // NaN never leaves the tick
           raise(Fault::kNonFinite);
           t = S(0);
@@ -809,6 +835,13 @@ class Controller {
   JointVec<S> qd_ref_ = JointVec<S>::Zero();
   JointVec<S> qdd_ref_ = JointVec<S>::Zero();
   JointVec<S> prev_qdd_ref_ = JointVec<S>::Zero();
+  // Where the last tick evaluated its feedforward and how it weighted G and the motion terms
+  // (feedforward_terms() splits it there).
+  JointVec<S> ff_q_ = JointVec<S>::Zero();
+  JointVec<S> ff_qd_ = JointVec<S>::Zero();
+  JointVec<S> ff_qdd_ = JointVec<S>::Zero();
+  S ff_weight_gravity_ = S(0);
+  S ff_weight_motion_ = S(0);
   bool encoders_ok_ = false;
   bool outside_position_limits_ = false;
   bool drive_fault_now_ = false;

@@ -422,8 +422,7 @@ class FirmwareSession {
     for (std::size_t j = 0; j < kNumJoints; ++j) {
       const auto i = static_cast<Eigen::Index>(j);
       // Feedforward of the method (joint side) as the drive's torque offset, motor side.
-      const S ff = st.torque.gravity(i) + st.torque.inertial(i) + st.torque.coriolis(i) +
-                   st.torque.friction(i);
+      const S ff = st.torque.feedforward(i);
       const S ff_motor = out.power_stage_on ? ff / ctrl_.config().gear_ratio(i) : S(0);
       const S ff_signed = ctrl_.config().direction[j] < 0 ? -ff_motor : ff_motor;
       std::int32_t total = 0, offset = 0;
@@ -662,10 +661,11 @@ class FirmwareSession {
     row.qdd_ref_rad_s2 = st.qdd_ref_rad_s2.template cast<double>();
     row.q_meas_rad = st.q_rad.template cast<double>();
     row.tau_pd_Nm = st.torque.pd.template cast<double>();
-    row.tau_gravity_Nm = st.torque.gravity.template cast<double>();
-    row.tau_inertial_Nm = st.torque.inertial.template cast<double>();
-    row.tau_coriolis_Nm = st.torque.coriolis.template cast<double>();
-    row.tau_friction_Nm = st.torque.friction.template cast<double>();
+    const control::FeedforwardTerms<S> ff = ctrl_.feedforward_terms(terms_ws_);
+    row.tau_gravity_Nm = ff.gravity.template cast<double>();
+    row.tau_inertial_Nm = ff.inertial.template cast<double>();
+    row.tau_coriolis_Nm = ff.coriolis.template cast<double>();
+    row.tau_friction_Nm = ff.friction.template cast<double>();
     row.tau_command_Nm = st.torque.command.template cast<double>();
     if (have_torque_) {
       for (std::size_t j = 0; j < kNumJoints; ++j)
@@ -681,6 +681,7 @@ class FirmwareSession {
   SessionConfig cfg_;
   std::vector<JointVec<double>> q_points_;
   control::Controller<S> ctrl_;
+  robot::RneaData<S> terms_ws_;  // the log's split of the feedforward (not the tick's workspace)
   SessionStats stats_;
   BusStateMonitor bus_;
   Log rows_;
