@@ -34,7 +34,8 @@ HOST_BENCHMARKS = [
     ("BM_Rnea_ffdrive_fixed", "the same RNEA, Q31.32 fixed point (the M3 scalar)"),
     ("BM_Rnea_KDL", "KDL 1.5 ChainIdSolver_RNE, same chain"),
     ("BM_Rnea_Simbody", "Simbody 3.7: set Q, U, realize(Velocity), residual forces"),
-    ("BM_RneaTerms_ffdrive_double", "the split sweep the tick uses (M qdd, C qd, G, F apart)"),
+    ("BM_RneaGeneric_ffdrive_double", "the generic recursion (full 3×3 rotations), the tests' reference"),
+    ("BM_RneaTerms_ffdrive_double", "the split terms (M qdd, C qd, G, F apart: three passes; logs, not the tick)"),
     ("BM_Gravity_ffdrive_double", "G(q) alone, nominal model"),
     ("BM_Tick_pd_float", "controller tick, PD, float"),
     ("BM_Tick_gravity_float", "controller tick, gravity compensation, float"),
@@ -155,9 +156,9 @@ def why_target(stages, total, name):
         parts.append("stage timers of the complete tick: " + ", ".join(
             f"{k} {s[f'tick_complete.{k}']}" for k in STAGES))
     if "rnea_terms" in s and "rnea" in s:
-        parts.append(f"the feedforward is the split RNEA sweep ({s['rnea_terms']}; one "
-                     f"chain {s['rnea']}, G alone {s.get('gravity', '?')}), run for every "
-                     f"method")
+        parts.append(f"the complete tick's feedforward is one RNEA chain ({s['rnea']}; G alone "
+                     f"{s.get('gravity', '?')} for gravity, none for pd; the split terms "
+                     f"{s['rnea_terms']}, for logs only)")
     if name == "m3_fixed" and "op_mul" in s:
         parts.append(f"a Q31.32 multiply costs {s['op_mul']} instructions, an add "
                      f"{s.get('op_add', '?')}, a divide {s.get('op_div', '?')}, a sqrt "
@@ -276,8 +277,8 @@ def build(out_dir, m4f_dir, m3_dir):
     if stages:
         md.append("| stage | M4F float | M3 Q31.32 |")
         md.append("|---|---|---|")
-        labels = [("rnea_terms", "split RNEA sweep (what the tick's feedforward calls)"),
-                  ("rnea", "RNEA, one chain (`inverse_dynamics`)"),
+        labels = [("rnea", "RNEA, one chain (`inverse_dynamics`: the complete tick's feedforward)"),
+                  ("rnea_terms", "split terms (`inverse_dynamics_terms`, logs only)"),
                   ("gravity", "G(q) (`gravity`)"),
                   ("sincos6", "6 sin + 6 cos"),
                   ("friction6", "6 friction terms"),

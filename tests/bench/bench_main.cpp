@@ -139,8 +139,23 @@ void BM_Rnea_ffdrive_fixed(benchmark::State& st) {
   BM_Rnea_ffdrive<Fixed>(st);
 }
 
-// The split call the controller's feedforward makes every tick (inertial, Coriolis, gravity and
-// friction apart from one sweep): what the tick pays for its RNEA.
+// The generic recursion (full 3x3 rotations, robot::generic): the reference the DH-structured
+// one is tested against, timed in the same run to show what the structure buys.
+void BM_RneaGeneric_ffdrive_double(benchmark::State& st) {
+  const auto& m = rigid_model<double>();
+  robot::RneaData<double> data;
+  const StatesS<double>& s = states_as<double>();
+  std::size_t i = 0;
+  for (auto _ : st) {
+    const auto& tau = robot::generic::inverse_dynamics(m, data, s.q[i], s.qd[i], s.qdd[i]);
+    benchmark::DoNotOptimize(tau.data());
+    benchmark::ClobberMemory();
+    i = (i + 1) % kNumStates;
+  }
+}
+
+// The split call (inertial, Coriolis, gravity and friction apart: three passes on one set of
+// link angles): what the logs' Controller::feedforward_terms pays; the tick runs one chain.
 void BM_RneaTerms_ffdrive_double(benchmark::State& st) {
   const auto& m = rigid_model<double>();
   robot::RneaData<double> data;
@@ -481,6 +496,7 @@ void BM_Tick_complete_fixed(benchmark::State& st) {
 BENCHMARK(BM_Rnea_ffdrive_double);
 BENCHMARK(BM_Rnea_ffdrive_float);
 BENCHMARK(BM_Rnea_ffdrive_fixed);
+BENCHMARK(BM_RneaGeneric_ffdrive_double);
 BENCHMARK(BM_RneaTerms_ffdrive_double);
 BENCHMARK(BM_Rnea_KDL);
 BENCHMARK(BM_Rnea_Simbody);
