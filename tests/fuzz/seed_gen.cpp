@@ -175,6 +175,18 @@ int main(int argc, char** argv) {
   ok &= implausible("triangle", at(2, robot::kYY), 0.006, true);
   ok &= implausible("negative_viscous", at(4, robot::kFV), -0.1, false);
   ok &= implausible("far_com", at(2, robot::kMX), 1e4, false);
+  // Link 6 of 1.5e-172 kg with its COM 17 m out: mass and first moment square to zero (the
+  // fuzzer found the loader once accepting it).
+  {
+    params::ParamSet s = set;
+    s.pi[at(6, robot::kM)] = 1.5e-172;
+    s.pi[at(6, robot::kMX)] = 17.0 * 1.5e-172;
+    s.pi[at(6, robot::kMY)] = 0.0;
+    s.pi[at(6, robot::kMZ)] = 0.0;
+    Bytes b(params::kFileSize);
+    params::write_param_file(s, b.data(), b.size());
+    ok &= write(dir + "/param_file/tiny_far_com", b);
+  }
 
   // ---- command: ticks, enable, start, stop, lost feedback (watchdog), clear, method ----
   auto cmd = [](Bytes& b, can::CommandCode c, std::uint8_t arg = 0) {

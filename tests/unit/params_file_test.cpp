@@ -491,6 +491,16 @@ const Impossible kImpossible[] = {
     // A first moment of 1e4 kg m on the 3.5 kg upper arm: its COM 2.86 km away.
     {"1e4 first moment", [](params::ParamSet& s) { s.pi[at(2, robot::kMX)] = 1e4; },
      ParamError::kLinkCom, 2, "link 2 centre of mass (first moment / mass) 2.86e+03 m"},
+    // A 1.5e-172 kg flange with its COM 17 m out: m² and |m c|² both underflow to zero, and
+    // compared as they stand they would pass (the loader compares them scaled).
+    {"tiny mass, far COM",
+     [](params::ParamSet& s) {
+       s.pi[at(6, robot::kM)] = 1.5e-172;
+       s.pi[at(6, robot::kMX)] = 17.0 * 1.5e-172;
+       s.pi[at(6, robot::kMY)] = 0.0;
+       s.pi[at(6, robot::kMZ)] = 0.0;
+     },
+     ParamError::kLinkCom, 6, "link 6 centre of mass (first moment / mass) 17 m"},
     // Every link physical by itself, but joint 6 moves almost nothing: no armature and a 1 g
     // flange with 1.5e-9 kg m² about its axis (M66 = 1.5e-9 kg m²).
     {"M(q) singular",
@@ -654,7 +664,8 @@ TEST(ParamPlausibility, TheCorpusImplausibleSeedsAreRefused) {
       {"indefinite_inertia", ParamError::kLinkInertia},
       {"triangle", ParamError::kLinkTriangle},
       {"negative_viscous", ParamError::kFriction},
-      {"far_com", ParamError::kLinkCom}};
+      {"far_com", ParamError::kLinkCom},
+      {"tiny_far_com", ParamError::kLinkCom}};
   for (const auto& [name, code] : seeds) {
     std::ifstream in(dir + "param_file/" + name, std::ios::binary);
     ASSERT_TRUE(in) << name;

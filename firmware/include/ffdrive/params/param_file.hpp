@@ -49,6 +49,7 @@
 //   class ParamStore: the parameters in force; load() replaces them only with a valid file,
 //       last_error() / last_detail() / last_message() say why one was refused
 
+#include <algorithm>
 #include <array>
 #include <bit>
 #include <cmath>
@@ -483,9 +484,15 @@ inline ParamError plausibility(const ParamSet& set, ParamDetail* why = nullptr) 
     if (!(m > 0.0))
       return detail::refuse(why, ParamError::kLinkMass, link, m);
     const Vec3<double> h(pi[b + robot::kMX], pi[b + robot::kMY], pi[b + robot::kMZ]);
-    // |h| > r m without a division (m may be tiny).
-    if (h.squaredNorm() > kMaxLinkComDistance_m * kMaxLinkComDistance_m * m * m)
-      return detail::refuse(why, ParamError::kLinkCom, link, h.norm() / m);
+    // |h| <= r m on h and m scaled by the largest of their magnitudes: squared as they stand,
+    // a 1e-171 kg m first moment and a 1e-172 kg mass both underflow to zero and a COM 17 m
+    // away would pass. Written as "not within" so a NaN is refused too.
+    const double scale = std::max({std::abs(h.x()), std::abs(h.y()), std::abs(h.z()), m});
+    const Vec3<double> h_scaled = h / scale;
+    const double m_scaled = m / scale;
+    if (!(h_scaled.squaredNorm() <=
+          kMaxLinkComDistance_m * kMaxLinkComDistance_m * m_scaled * m_scaled))
+      return detail::refuse(why, ParamError::kLinkCom, link, h_scaled.norm() / m_scaled);
     const Mat3<double> ic = detail::inertia_about_com(pi, j);
     // The payload's rule (robot::inertia_rule), but definite: a link has extent in every
     // direction (a rod or a point is no casting).
