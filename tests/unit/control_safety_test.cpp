@@ -248,7 +248,7 @@ void expect_category1(Rig& r, Fault f, bool cause_persists, Tick&& tick, int min
     ASSERT_TRUE(r.out.power_stage_on) << "hold tick " << k;
     ASSERT_FALSE(st.fault_torque_off) << "hold tick " << k;
     const JointVec<double> g = robot::gravity(r.model, data, st.q_rad);
-    ASSERT_LT((st.torque.gravity - g).cwiseAbs().maxCoeff(), 1e-9) << "hold tick " << k;
+    ASSERT_LT((st.torque.feedforward - g).cwiseAbs().maxCoeff(), 1e-9) << "hold tick " << k;
     ASSERT_LT((st.error_rad - (q_latch - st.q_rad)).cwiseAbs().maxCoeff(), 1e-9)
         << "PD to the position at the latch, hold tick " << k;
   }
@@ -588,6 +588,47 @@ TEST(Safety, TrueReadingsAfterAGapBeyondTheWatchdogAreNotAnEncoderFault) {
   }
   EXPECT_EQ(r.ctrl.state(), State::kFault);
   EXPECT_TRUE(r.power_on);  // the category-1 hold goes on, torque on, feedback back
+}
+
+// Finding 1 of docs/reliability.md on the controller alone: through a feedback gap the estimate
+// coasts at the last speed for the T_wd ticks the watchdog tolerates, and stops where it is in
+// the tick the watchdog latches (extrapolating on, the hold's PD would chase a position running
+// away at the speed of the latch). J1 at 1.5 rad/s: its estimate moves by the last step in each
+// of the first T_wd gap ticks and not at all in the 15 after.
+TEST(Safety, TheEstimateStopsCoastingInTheTickTheWatchdogLatches) {
+  Rig r(Method::kComplete);
+  r.enable_and_settle();
+  J1Ramp ramp{pose()};
+  ramp.push(r, 1);
+  ASSERT_EQ(r.ctrl.start(), Refusal::kNone);
+  ramp.push(r, 100);
+  for (int i = 0; i < 400; ++i) {
+    ramp.push(r, 1);
+    r.step();
+  }
+  ASSERT_EQ(r.ctrl.state(), State::kTracking);
+  const auto before = r.raw();
+  r.step();
+  const std::int32_t step = static_cast<std::int32_t>(r.raw()[0] - before[0]);
+  ASSERT_GT(std::abs(step), 10);  // J1 really moves
+  const std::uint32_t wd = r.cfg.watchdog_ticks;
+  control::TickInput stale;
+  stale.feedback_fresh = false;
+  stale.encoder_raw = r.raw();
+  double q_prev = r.ctrl.status().q_rad(0);
+  const double coast_rad = r.ctrl.status().qd_rad_s(0) * kTick_s;  // the last step, as an angle
+  ASSERT_GT(std::abs(coast_rad), 1e-3);
+  for (std::uint32_t k = 1; k <= wd + 15; ++k) {
+    const double q = r.step(stale, false).q_rad(0);
+    EXPECT_EQ(r.has(Fault::kWatchdog), k > wd) << "gap tick " << k;
+    if (k <= wd) {
+      // The same counts a tick: equal to the Q3.28 rounding (2^-28 rad), bound two steps.
+      EXPECT_NEAR(q - q_prev, coast_rad, std::ldexp(2.0, -28)) << "coasting, gap tick " << k;
+    } else {
+      EXPECT_EQ(q, q_prev) << "stopped once latched, gap tick " << k;
+    }
+    q_prev = q;
+  }
 }
 
 // A gap shorter than the watchdog, coasted through at the last speed, while the joint really
@@ -979,15 +1020,19 @@ TEST(Safety, ReferenceInvalidIsCategory1HoldThatGoesOnInTheTickThePointIsPopped)
 // ---- Slew limit ----
 
 // A gain change while holding takes effect at once (the fault table: set gains accepted in
-// holding): with J1 and J2 held 0.12 rad off their held points, switching from zero gains to
-// the placed ones steps the PD demand by Kp·e (down on J1, up on J2). The command moves
-// towards it by exactly the documented slew bound — a quarter of the peak joint torque — a
-// tick, counted, until it is within one step, then lands on the demand.
+// holding): with J1 and J2 held 0.12 rad off their held points, switching from the weakest
+// gains the bounds allow with torque on (Kp at its minimum, Kd = Kp·T) to the placed ones steps
+// the PD demand by (Kp − Kp_min)·e (down on J1, up on J2). The command moves towards it by
+// exactly the documented slew bound — a quarter of the peak joint torque — a tick, counted,
+// until it is within one step, then lands on the demand.
 TEST(Safety, ATorqueStepIsSlewedByExactlyAQuarterOfThePeakATick) {
   Rig r(Method::kGravity);
   const control::Gains<double> placed = r.cfg.gains;
   r.hold_at(pose());
-  ASSERT_EQ(r.ctrl.set_gains(control::Gains<double>{}), Refusal::kNone);  // no PD while pushed
+  control::Gains<double> weak;  // little PD while pushed (zero gains are refused with torque on)
+  weak.kp_Nm_per_rad = r.cfg.gain_bounds.kp_min_Nm_per_rad;
+  weak.kd_Nms_per_rad = weak.kp_Nm_per_rad * kTick_s;
+  ASSERT_EQ(r.ctrl.set_gains(weak), Refusal::kNone);
   JointVec<double> q = pose();
   for (int k = 1; k <= 200; ++k) {  // rest to rest over 200 ticks: a cosine blend
     const double s = 0.5 * (1.0 - std::cos(M_PI * k / 200.0));
@@ -1012,7 +1057,7 @@ TEST(Safety, ATorqueStepIsSlewedByExactlyAQuarterOfThePeakATick) {
     for (Eigen::Index i = 0; i < 2; ++i) {
       const auto& dr = robot::nominal().drives[static_cast<std::size_t>(i)];
       const double rate = 0.25 * dr.peak_joint_torque_Nm();  // docs/architecture.md, Output
-      demand[i] = std::clamp(st.torque.pd(i) + st.torque.gravity(i), -dr.peak_joint_torque_Nm(),
+      demand[i] = std::clamp(st.torque.pd(i) + st.torque.feedforward(i), -dr.peak_joint_torque_Nm(),
                              dr.peak_joint_torque_Nm());
       const double step = st.torque.command(i) - r.prev_cmd(i);
       const double wanted = demand[i] - r.prev_cmd(i);

@@ -38,6 +38,19 @@ struct Gains {
   JointVec<S> kd_Nms_per_rad = JointVec<S>::Zero();
 };
 
+// What the PD gains may be (control::gain_bounds, docs/architecture.md "Gain bounds"): above
+// the maxima the elastic joint rings or the sampled derivative goes unstable; below the minimum
+// Kp the arm is not held. All zero by default: a configuration not built from the robot
+// description (make_config) accepts no gains and enables no torque.
+template <typename S>
+struct GainBounds {
+  JointVec<S> kp_max_Nm_per_rad = JointVec<S>::Zero();
+  JointVec<S> kd_max_Nms_per_rad = JointVec<S>::Zero();
+  // Kp at most Kd / kd_per_kp_min_s as well: the sampled loop needs that much damping.
+  S kd_per_kp_min_s = S(0);
+  JointVec<S> kp_min_Nm_per_rad = JointVec<S>::Zero();  // while torque is on
+};
+
 // Limits every queued point is checked against (Q3.28).
 struct ReferenceLimits {
   traj::JointVecQ28 q_min_q28 = traj::JointVecQ28::Constant(-INT32_MAX);
@@ -48,6 +61,9 @@ struct ReferenceLimits {
 template <typename S>
 struct ControllerConfig {
   Gains<S> gains;
+  // set_gains() refuses gains beyond these, set_gains() while holding and enable() a Kp below
+  // the minimum (Refusal::kGainAboveBound, kGainBelowMinimum).
+  GainBounds<S> gain_bounds;
   Method method = Method::kGravity;
   // Encoders: counts per motor revolution × gear ratio, zero position and sense per joint.
   std::array<double, kNumJoints> counts_per_joint_rev{};
@@ -99,15 +115,24 @@ struct ControllerConfig {
   std::uint32_t stuck_ticks = 2;
 };
 
-// Torque terms of one tick, kept apart for telemetry and logs (joint side, N·m).
+// Torque of one tick, feedback and feedforward apart (joint side, N·m).
 template <typename S>
 struct TorqueBreakdown {
   JointVec<S> pd = JointVec<S>::Zero();
-  JointVec<S> gravity = JointVec<S>::Zero();
-  JointVec<S> inertial = JointVec<S>::Zero();
-  JointVec<S> coriolis = JointVec<S>::Zero();
-  JointVec<S> friction = JointVec<S>::Zero();
+  // The feedforward the tick applied: none (pd), G(q*) (gravity, and the category-1 hold's G(q)),
+  // M q̈* + C q̇* + G + F in one RNEA chain (complete), or both laws blended.
+  JointVec<S> feedforward = JointVec<S>::Zero();
   JointVec<S> command = JointVec<S>::Zero();  // after saturation
+};
+
+// The feedforward's four terms of eq. 16 apart, each weighted as the tick applied it
+// (Controller::feedforward_terms, for logs and telemetry: computed outside the tick).
+template <typename S>
+struct FeedforwardTerms {
+  JointVec<S> gravity = JointVec<S>::Zero();   // G(q*)
+  JointVec<S> inertial = JointVec<S>::Zero();  // M(q*) q̈*, armature included
+  JointVec<S> coriolis = JointVec<S>::Zero();  // C(q*, q̇*) q̇*
+  JointVec<S> friction = JointVec<S>::Zero();  // F(q̇*)
 };
 
 enum class Stage : std::uint8_t { kEncoders, kReference, kFeedforward, kFeedback, kOutput };
