@@ -660,12 +660,9 @@ TEST(ParamPlausibility, TheCorpusImplausibleSeedsAreRefused) {
   const std::string data = sim::default_gate_points_file();  // SOURCE/host_sim/data/...
   const std::string dir = data.substr(0, data.find_last_of('/')) + "/../../tests/fuzz/corpus/";
   const std::pair<const char*, ParamError> seeds[] = {
-      {"zero_mass", ParamError::kLinkMass},
-      {"indefinite_inertia", ParamError::kLinkInertia},
-      {"triangle", ParamError::kLinkTriangle},
-      {"negative_viscous", ParamError::kFriction},
-      {"far_com", ParamError::kLinkCom},
-      {"tiny_far_com", ParamError::kLinkCom}};
+      {"zero_mass", ParamError::kLinkMass},    {"indefinite_inertia", ParamError::kLinkInertia},
+      {"triangle", ParamError::kLinkTriangle}, {"negative_viscous", ParamError::kFriction},
+      {"far_com", ParamError::kLinkCom},       {"tiny_far_com", ParamError::kLinkCom}};
   for (const auto& [name, code] : seeds) {
     std::ifstream in(dir + "param_file/" + name, std::ios::binary);
     ASSERT_TRUE(in) << name;
