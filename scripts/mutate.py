@@ -139,6 +139,21 @@ MUTATIONS = [
     M("armature", "armature N^2 J_m sign in the inertial term", RNEA,
       "d.terms.inertial(e) = d.n_a[k].z() + m.armature_kgm2(e) * qdd(e);",
       "d.terms.inertial(e) = d.n_a[k].z() - m.armature_kgm2(e) * qdd(e);"),
+    # The DH-structured recursion the controller's tick runs (inverse_dynamics, gravity, the
+    # complete chain); the entries above mutate the generic recursion, which stays the
+    # reference the DH one is checked against and serves the split terms and M(q).
+    M("dh_gravity", "gravity sign at the base of the DH chain", RNEA,
+      "ch.vd = rot_t<kT>(Vec3<S>(-m.gravity_m_s2), c, s);",
+      "ch.vd = rot_t<kT>(Vec3<S>(m.gravity_m_s2), c, s);"),
+    M("dh_first_moment", "h x vd -> vd x h in the DH chain", RNEA,
+      "      n = h.cross(vd);", "      n = vd.cross(h);"),
+    M("dh_gyroscopic", "w x (I w) sign in the DH chain", RNEA,
+      "      n += w.cross(inertia * w);", "      n -= w.cross(inertia * w);"),
+    M("dh_centripetal", "w x (w x h) sign in the DH chain's force", RNEA,
+      "        f += w.cross(w.cross(h));", "        f -= w.cross(w.cross(h));"),
+    M("dh_moment_carry", "p x f sign carrying the child's force inward in the DH chain", RNEA,
+      "      add_p_cross_b<kMask>(d.n[I], m.kin.origin_m[I + 1], fc);",
+      "      add_p_cross_b<kMask>(d.n[I], m.kin.origin_m[I + 1], -fc);"),
     M("friction_sign", "the smooth sign of Coulomb and breakaway (also the regressor)", RNEA,
       "coulomb = qd / math::sqrt(qd2 + m.smoothing_velocity_sq(i));",
       "coulomb = -qd / math::sqrt(qd2 + m.smoothing_velocity_sq(i));"),
