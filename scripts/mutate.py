@@ -153,7 +153,7 @@ MUTATIONS = [
       "        f += w.cross(w.cross(h));", "        f -= w.cross(w.cross(h));"),
     M("dh_moment_carry", "p x f sign carrying the child's force inward in the DH chain", RNEA,
       "      add_p_cross_b<kMask>(d.n[I], m.kin.origin_m[I + 1], fc);",
-      "      add_p_cross_b<kMask>(d.n[I], m.kin.origin_m[I + 1], -fc);"),
+      "      add_p_cross_b<kMask>(d.n[I], m.kin.origin_m[I + 1], Vec3<S>(-fc));"),
     M("friction_sign", "the smooth sign of Coulomb and breakaway (also the regressor)", RNEA,
       "coulomb = qd / math::sqrt(qd2 + m.smoothing_velocity_sq(i));",
       "coulomb = -qd / math::sqrt(qd2 + m.smoothing_velocity_sq(i));"),
