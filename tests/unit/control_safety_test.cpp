@@ -547,21 +547,27 @@ struct J1Ramp {
   }
 };
 
+// Enabled, then tracking J1's ramp for 400 ticks with the queue kept 100 points ahead (also
+// through a gap that follows).
+static void track_j1_ramp(Rig& r, J1Ramp& ramp) {
+  r.enable_and_settle();
+  ramp.push(r, 1);
+  ASSERT_EQ(r.ctrl.start(), Refusal::kNone);
+  ramp.push(r, 100);
+  for (int i = 0; i < 400; ++i) {
+    ramp.push(r, 1);
+    r.step();
+  }
+}
+
 // A gap beyond the watchdog while J1 moves, during which the joint stops (the drive's quick
 // stop holds it): the true readings after the gap must not be taken for glitches — no
 // kEncoderInvalid (category 0 would drop the arm), the watchdog alone, latched at T_wd + 1.
 // Seen over vcan: the reading after the re-reference was judged against the gap's mean speed.
 TEST(Safety, TrueReadingsAfterAGapBeyondTheWatchdogAreNotAnEncoderFault) {
   Rig r(Method::kComplete);
-  r.enable_and_settle();
   J1Ramp ramp{pose()};
-  ramp.push(r, 1);
-  ASSERT_EQ(r.ctrl.start(), Refusal::kNone);
-  ramp.push(r, 100);  // 100 ticks ahead, also through the gap
-  for (int i = 0; i < 400; ++i) {
-    ramp.push(r, 1);
-    r.step();
-  }
+  track_j1_ramp(r, ramp);
   ASSERT_EQ(r.ctrl.state(), State::kTracking);
   const auto before = r.raw();
   r.step();
@@ -597,15 +603,8 @@ TEST(Safety, TrueReadingsAfterAGapBeyondTheWatchdogAreNotAnEncoderFault) {
 // of the first T_wd gap ticks and not at all in the 15 after.
 TEST(Safety, TheEstimateStopsCoastingInTheTickTheWatchdogLatches) {
   Rig r(Method::kComplete);
-  r.enable_and_settle();
   J1Ramp ramp{pose()};
-  ramp.push(r, 1);
-  ASSERT_EQ(r.ctrl.start(), Refusal::kNone);
-  ramp.push(r, 100);
-  for (int i = 0; i < 400; ++i) {
-    ramp.push(r, 1);
-    r.step();
-  }
+  track_j1_ramp(r, ramp);
   ASSERT_EQ(r.ctrl.state(), State::kTracking);
   const auto before = r.raw();
   r.step();
@@ -637,15 +636,8 @@ TEST(Safety, TheEstimateStopsCoastingInTheTickTheWatchdogLatches) {
 // the mean over the gap, so it trips no velocity limit and kicks no D term.
 TEST(Safety, ACorrectionAfterACoastedGapIsNotSpeed) {
   Rig r(Method::kComplete);
-  r.enable_and_settle();
   J1Ramp ramp{pose()};
-  ramp.push(r, 1);
-  ASSERT_EQ(r.ctrl.start(), Refusal::kNone);
-  ramp.push(r, 100);
-  for (int i = 0; i < 400; ++i) {
-    ramp.push(r, 1);
-    r.step();
-  }
+  track_j1_ramp(r, ramp);
   ASSERT_EQ(r.ctrl.state(), State::kTracking);
   const auto before = r.raw();
   r.step();
