@@ -487,7 +487,7 @@ inline ParamError plausibility(const ParamSet& set, ParamDetail* why = nullptr) 
     // |h| <= r m on h and m scaled by the largest of their magnitudes: squared as they stand,
     // a 1e-171 kg m first moment and a 1e-172 kg mass both underflow to zero and a COM 17 m
     // away would pass. Written as "not within" so a NaN is refused too.
-    const double scale = std::max({std::abs(h.x()), std::abs(h.y()), std::abs(h.z()), m});
+    const double scale = std::max(h.cwiseAbs().maxCoeff(), m);
     const Vec3<double> h_scaled = h / scale;
     const double m_scaled = m / scale;
     if (!(h_scaled.squaredNorm() <=
