@@ -118,7 +118,7 @@ case "$HIL_SCENARIO" in
   errframes)
     # The lockstep gate run while real CAN error frames (cansend, CAN_ERR_FLAG in the id, 8
     # data bytes) go out on the interface: af_can delivers them to every socket with an error
-    # filter, i.e. to both programs. The hold after the path is HIL_ERRFRAMES_AFTER_STOP_S, 6 s
+    # filter, i.e. to both programs. The hold after the path is HIL_AFTER_STOP_S, 6 s
     # (hil-run.sh sets it; check_hil.py runs the in-process twin with the same), so the run
     # outlasts the injection with a wide margin; the
     # injector starts on the first drive feedback and, after its last frame, waits for a SYNC:
@@ -128,7 +128,7 @@ case "$HIL_SCENARIO" in
     $dev "$plant" --can "$ifname" --out . > plant.out 2> plant.err &
     p=$!
     "$fw" --can "$ifname" --mode lockstep --method complete \
-      --after-stop-s "$HIL_ERRFRAMES_AFTER_STOP_S" --quiet --out . \
+      --after-stop-s "$HIL_AFTER_STOP_S" --quiet --out . \
       > fw.out 2> fw.err &
     f=$!
     if wait $w; then
@@ -143,6 +143,43 @@ case "$HIL_SCENARIO" in
     wait $f; rc=$?
     wait $p; prc=$?
     [ $irc -eq 0 ] || rc=11
+    ;;
+  pause)
+    # The whole machine stops while the lockstep gate run goes (a CI virtual machine paused and
+    # resumed): both programs SIGSTOPped at once for 8 s, twice, then continued. Every clock is
+    # 8 s on when they resume, more than the firmware's answer timeout (5 s) and the plant's
+    # idle timeout (3 s here); neither may time the other out, and the run must be the
+    # in-process one bit for bit. The hold after the path (HIL_AFTER_STOP_S) keeps it going
+    # past both pauses.
+    timeout 120 candump -n 1 "$ifname,181:7FF" > first-feedback.txt 2>&1 &
+    w=$!
+    $dev "$plant" --can "$ifname" --idle-timeout-s 3 --out . > plant.out 2> plant.err &
+    p=$!
+    "$fw" --can "$ifname" --mode lockstep --method complete \
+      --after-stop-s "$HIL_AFTER_STOP_S" --quiet --out . > fw.out 2> fw.err &
+    f=$!
+    paused=0
+    if wait $w; then
+      for after in 1 1.5; do
+        sleep $after
+        # Both alive, else no pause (a program left stopped would hang the run).
+        if kill -0 $f 2>/dev/null && kill -0 $p 2>/dev/null; then
+          kill -STOP $f $p 2>/dev/null
+          say "stopped both programs at $(date +%s.%N)"
+          sleep 8
+          kill -CONT $f $p 2>/dev/null
+          say "continued both at $(date +%s.%N)"
+          paused=$((paused + 1))
+        else
+          say "a program had ended before pause $((paused + 1))"
+        fi
+      done
+    else
+      say "no drive feedback within 120 s: nothing paused"
+    fi
+    wait $f; rc=$?
+    wait $p; prc=$?
+    [ $paused -eq 2 ] || rc=13
     ;;
   stuck|blocked)
     # Plant-side fault injection over vcan (docs/reliability.md), lockstep, the gate path with

@@ -3,7 +3,8 @@
 # SocketCAN vcan interface and leaves the results in OUT_DIR (docs/hil.md).
 #
 #   scripts/hil-run.sh SCENARIO OUT_DIR BIN_DIR
-#     SCENARIO  lockstep | realtime | client | ifdown | ident | errframes | stuck | blocked
+#     SCENARIO  lockstep | realtime | client | ifdown | ident | errframes | pause | stuck |
+#               blocked
 #     BIN_DIR   folder holding ffdrive-fw and ffdrive-plant (and ffdrive-ident for ident)
 #   Environment: HIL_RT_PLANT=rigid|simbody (the real-time run's plant, default rigid: the
 #   Simbody plant needs ~0.5 ms of CPU per tick, too much inside UML on 2 shared cores),
@@ -20,7 +21,7 @@ scenario=${1:?usage: hil-run.sh SCENARIO OUT_DIR BIN_DIR}
 out=${2:?usage: hil-run.sh SCENARIO OUT_DIR BIN_DIR}
 bin=${3:?usage: hil-run.sh SCENARIO OUT_DIR BIN_DIR}
 here=$(cd "$(dirname "$0")" && pwd)
-case "$scenario" in lockstep|realtime|client|ifdown|ident|errframes|stuck|blocked) ;; *) echo "hil-run: unknown scenario '$scenario'" >&2; exit 2 ;; esac
+case "$scenario" in lockstep|realtime|client|ifdown|ident|errframes|pause|stuck|blocked) ;; *) echo "hil-run: unknown scenario '$scenario'" >&2; exit 2 ;; esac
 mkdir -p "$out"
 out=$(cd "$out" && pwd)
 bin=$(cd "$bin" && pwd)
@@ -37,7 +38,7 @@ HIL_TESTS=$(cd "$here/../tests/hil" && pwd)
 HIL_PLANT_ARGS="${HIL_PLANT_ARGS:-}"
 HIL_RT_PLANT="${HIL_RT_PLANT:-rigid}"
 HIL_FW_ARGS="${HIL_FW_ARGS:-}"
-HIL_ERRFRAMES_AFTER_STOP_S=6
+HIL_AFTER_STOP_S=6
 EOT
 
 # A kernel with vcan: run here (needs root for ip link).

@@ -35,11 +35,6 @@ int fail(const std::string& msg) {
   return cli::fail(kProgram, msg);
 }
 
-// Without a system call per loop (46 us each inside UML): sim::fast_ns.
-double now_s() {
-  return 1e-9 * static_cast<double>(sim::fast_ns());
-}
-
 struct Options {
   std::string can_if, points_file, path_list, excitation_file, out = ".", stuck_encoder;
   std::uint64_t seed = 1;
@@ -99,7 +94,9 @@ void add_options(CLI::App& app, Options& o) {
   cli::add_whole(app, "--command-timeout", o.command_timeout, 1, 1000,
                  "SYNCs without a command before torque off");
   cli::add_real(app, "--idle-timeout-s", o.idle_timeout_s, 0.1, 3600.0,
-                "give up after T s without a frame (exit status 1)", "T");
+                "give up after T s of waiting without a frame (exit status 1; a pause of the "
+                "whole machine does not count)",
+                "T");
   app.add_option("--out", o.out, "folder of plant_rows.txt and plant_report.txt")
       ->type_name("DIR")
       ->default_str(o.out);
@@ -183,14 +180,20 @@ int main(int argc, char** argv) {
   std::fprintf(stderr, "ffdrive-plant: node 1 on %s, %s plant at the path's first point\n",
                can_if.c_str(), rigid ? "rigid" : "Simbody");
 
-  double last_frame_s = now_s(), last_hb_s = 0.0;
+  // The idle time is waiting summed in steps of at most 0.5 s (sim::PeerTimeout): a pause of
+  // the whole machine, both programs stopped, is no silence of the firmware.
+  sim::PeerTimeout idle(static_cast<std::uint64_t>(o.idle_timeout_s * 1e9), 500'000'000ull);
+  idle.restart(sim::fast_ns());
+  double last_hb_s = 0.0;
   bool timed_out = false;
   while (!drive.stop_requested()) {
     pollfd p{port.fd(), POLLIN, 0};
     const int r = port.fd() >= 0 ? poll(&p, 1, 100) : (poll(nullptr, 0, 100), 0);
-    const double t = now_s();
-    if (r > 0 && drive.service() > 0)
-      last_frame_s = t;
+    const std::uint64_t t_ns = sim::fast_ns();
+    const double t = 1e-9 * static_cast<double>(t_ns);
+    const bool heard = r > 0 && drive.service() > 0;
+    if (heard)
+      idle.restart(t_ns);
     if (port.status() != hal::CanStatus::kOk)
       port.service();  // reopen when the interface is back
     // Until the first SYNC, announce the node every 100 ms (the firmware waits for it).
@@ -201,7 +204,7 @@ int main(int argc, char** argv) {
         port.send(sim::to_hal(f));
       last_hb_s = t;
     }
-    if (t - last_frame_s > o.idle_timeout_s) {
+    if (!heard && idle.expired(t_ns)) {
       timed_out = true;
       break;
     }

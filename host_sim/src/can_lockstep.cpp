@@ -25,19 +25,41 @@ struct TscScale {
   double ns_per_tick = 0.0;
 };
 
-// 50 ms against CLOCK_MONOTONIC: the two reads' cost (46 us each inside UML) is 0.1 % of it.
+#ifdef FFDRIVE_HAVE_TSC
+// One (CLOCK_MONOTONIC, TSC) pair: the clock read between two TSC reads, the tightest of 8
+// tries. A pair read across a preemption (the process stopped between its two reads, common
+// inside UML on loaded cores) would skew the scale by the stop over 50 ms: a 1 s stop makes
+// the clock run 21 times fast, and every timeout judged by it fire early.
+struct Pair {
+  std::uint64_t ns = 0, tsc = 0, width = ~0ull;
+};
+Pair read_pair() {
+  Pair best;
+  for (int i = 0; i < 8; ++i) {
+    const std::uint64_t c0 = __rdtsc();
+    const std::uint64_t t = monotonic_ns();
+    const std::uint64_t c1 = __rdtsc();
+    if (c1 > c0 && c1 - c0 < best.width)
+      best = Pair{t, c0 + (c1 - c0) / 2, c1 - c0};
+  }
+  return best;
+}
+#endif
+
+// 50 ms against CLOCK_MONOTONIC: the pairs' width (one clock read, 46 us inside UML) is 0.1 %
+// of it.
 TscScale calibrate() {
   TscScale s;
 #ifdef FFDRIVE_HAVE_TSC
-  const std::uint64_t t0 = monotonic_ns(), c0 = __rdtsc();
+  const Pair a = read_pair();
   timespec nap{0, 50'000'000};
   nanosleep(&nap, nullptr);
-  const std::uint64_t t1 = monotonic_ns(), c1 = __rdtsc();
-  if (c1 > c0 && t1 > t0) {
+  const Pair b = read_pair();
+  if (b.tsc > a.tsc && b.ns > a.ns) {
     s.ok = true;
-    s.base_ns = t1;
-    s.base_tsc = c1;
-    s.ns_per_tick = static_cast<double>(t1 - t0) / static_cast<double>(c1 - c0);
+    s.base_ns = b.ns;
+    s.base_tsc = b.tsc;
+    s.ns_per_tick = static_cast<double>(b.ns - a.ns) / static_cast<double>(b.tsc - a.tsc);
   }
 #endif
   return s;

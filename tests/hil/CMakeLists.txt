@@ -9,7 +9,7 @@ if(FFDRIVE_SANITIZE)
   return()
 endif()
 
-foreach(scenario lockstep client realtime ifdown ident errframes stuck blocked)
+foreach(scenario lockstep client realtime ifdown ident errframes pause stuck blocked)
   set(name ${FFDRIVE_TEST_PREFIX}hil.can_${scenario})
   add_test(NAME ${name}
            COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/hil_test.sh ${scenario}

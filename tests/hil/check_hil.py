@@ -22,6 +22,10 @@ errframes the lockstep run (hold 6 s after the path) while tests/hil/errframes_i
           capture, warned in their statusword exactly while not error-active; the path
           completed without a fault, and the tick log and metrics are byte-identical to the
           in-process run (error frames do not change control).
+pause     the lockstep run (hold 6 s after the path) while both programs are stopped together
+          (SIGSTOP) for 8 s, twice, as a paused machine stops them: longer than the firmware's
+          answer timeout (5 s) and the plant's idle timeout (3 s); neither timed the other out,
+          and the run is the in-process one bit for bit, as the lockstep run.
 stuck     lockstep gate run, the plant's J1 encoder stuck from millisecond 700 (J1 at 6.9 rad/s):
           kEncoderInvalid latched within 2 ticks (and first), category 0: the drive commanded
           off (disable voltage) from that tick on, its brakes closed; torque within limits.
@@ -394,7 +398,7 @@ check("torque commands finite and within limits",
       "peak %s limit %s" % (peaks, limits))
 
 # tests/hil/errframes_inject.sh: what it sends, by class (SocketCanStats counters), and what
-# the nodes must make of it. The hold after the path: HIL_ERRFRAMES_AFTER_STOP_S, written by
+# the nodes must make of it. The hold after the path: HIL_AFTER_STOP_S, written by
 # scripts/hil-run.sh into OUT_DIR/hil.env for the run inside UML (one value for both sides).
 def hil_env(key):
     with open(os.path.join(out, "hil.env")) as f:
@@ -404,7 +408,7 @@ def hil_env(key):
     raise KeyError(key + " not in hil.env")
 
 
-ERRFRAMES_AFTER_STOP_S = hil_env("HIL_ERRFRAMES_AFTER_STOP_S") if scenario == "errframes" else ""
+AFTER_STOP_S = hil_env("HIL_AFTER_STOP_S") if scenario in ("errframes", "pause") else ""
 INJECTED_BY_CLASS = {"controller": 4, "protocol": 3, "bus_off": 1, "restarted": 1}
 OTHER_CLASSES = ("tx_timeout", "lost_arbitration", "transceiver", "ack", "bus_error", "other")
 STATES_ENTERED = {"error_warning": 2, "error_passive": 1, "bus_off": 1, "error_active": 2}
@@ -413,7 +417,21 @@ EMCY_SEQUENCE = [(0x8100, 1), (0x8120, 2), (0x8140, 0), (0x8100, 1), (0x0000, 0)
 # Index (0-based, among the error frames) of the frame that causes each EMCY.
 EMCY_CAUSE = [0, 2, 5, 7, 8]
 
-if scenario in ("lockstep", "errframes"):
+if scenario == "pause":
+    with open(os.path.join(out, "inner.log")) as f:
+        inner = f.read()
+    check("both programs stopped and continued twice while the run went",
+          inner.count("hil: stopped both programs") == 2 and
+          inner.count("hil: continued both") == 2,
+          [l for l in inner.splitlines() if "both" in l or "ended before" in l])
+    check("the plant did not time the firmware out", plant["idle_timeout"] == "0",
+          plant["idle_timeout"])
+    # Where the stops fell is the scheduler's choice: inside a tick's wait for the drive (the
+    # firmware's answer timeout tried) shows as a round trip of 8 s or more.
+    print("info: longest SYNC-to-answer round trip %s us (a stop inside a tick's wait: >= 8e6)"
+          % rep["rtt_max_us"])
+
+if scenario in ("lockstep", "errframes", "pause"):
     check("trajectory completed, no fault", rep["completed"] == "1" and rep["faults"] == "0x0",
           rep["final_state"])
     check("every tick had its feedback (lockstep)",
@@ -424,7 +442,7 @@ if scenario in ("lockstep", "errframes"):
     check("rows merge", p.returncode == 0, p.stderr.strip())
     inproc = os.path.join(out, "inproc")
     os.makedirs(inproc, exist_ok=True)
-    extra = ["--after-stop-s", ERRFRAMES_AFTER_STOP_S] if scenario == "errframes" else []
+    extra = ["--after-stop-s", AFTER_STOP_S] if AFTER_STOP_S else []
     p = subprocess.run([fw, "--inproc", "--method", "complete", "--seed", "1", "--quiet",
                         "--out", inproc] + extra, capture_output=True, text=True)
     check("in-process run over the memory bus", p.returncode == 0, p.stdout + p.stderr)

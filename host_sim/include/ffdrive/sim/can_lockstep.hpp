@@ -20,6 +20,42 @@ std::uint64_t monotonic_ns();
 // several a tick. The CPU's time-stamp counter, calibrated once (50 ms, on the first call)
 // against CLOCK_MONOTONIC; CLOCK_MONOTONIC itself where there is no TSC.
 std::uint64_t fast_ns();
+
+// How long a loop has waited for its peer, summed over its waits: each observation adds the
+// clock's advance since the last one, but at most max_step_ns. A machine that stops and
+// resumes (a CI virtual machine paused, both programs SIGSTOPped) comes back with every clock
+// seconds on; judged by the clock alone each side would time the other out on its first
+// read, though neither missed a frame. The loops wait in slices shorter than max_step_ns, so
+// a peer that is really silent still times out after timeout_ns of waiting.
+class PeerTimeout {
+ public:
+  PeerTimeout(std::uint64_t timeout_ns, std::uint64_t max_step_ns)
+      : timeout_ns_(timeout_ns), max_step_ns_(max_step_ns) {}
+  // Heard from the peer (or started waiting) at now_ns.
+  void restart(std::uint64_t now_ns) {
+    last_ns_ = now_ns;
+    waited_ns_ = 0;
+  }
+  // Counts the wait up to now_ns; true once timeout_ns of it has passed.
+  bool expired(std::uint64_t now_ns) {
+    const std::uint64_t step = now_ns > last_ns_ ? now_ns - last_ns_ : 0u;
+    last_ns_ = now_ns;
+    waited_ns_ += step < max_step_ns_ ? step : max_step_ns_;
+    return waited_ns_ >= timeout_ns_;
+  }
+  std::uint64_t waited_ns() const { return waited_ns_; }
+  std::uint64_t remaining_ns() const {
+    return waited_ns_ < timeout_ns_ ? timeout_ns_ - waited_ns_ : 0u;
+  }
+
+ private:
+  std::uint64_t timeout_ns_, max_step_ns_;
+  std::uint64_t last_ns_ = 0, waited_ns_ = 0;
+};
+
+// The lockstep loop's wait slice and the most one observation of its answer timeout counts.
+inline constexpr std::uint64_t kWaitSliceNs = 100'000'000ull;
+inline constexpr std::uint64_t kMaxWaitStepNs = 250'000'000ull;
 // Waits until the port's socket is readable or timeout_ns passed; false on timeout or when the
 // port is closed.
 bool wait_readable(hal::SocketCanPort& port, std::uint64_t timeout_ns);
@@ -61,8 +97,9 @@ struct LockstepStats {
 };
 
 // Runs ticks until session.done(). `on_tick` is called after each one (progress). False, with
-// `error` saying at which tick, when the drive gave no answer for answer_timeout_ns; the run's
-// end (NMT stop) is then sent, so the drive program ends too.
+// `error` saying at which tick, when the drive gave no answer in answer_timeout_ns of waiting
+// (PeerTimeout: a pause of the whole machine does not count); the run's end (NMT stop) is then
+// sent, so the drive program ends too.
 template <typename S, typename OnTick>
 bool run_lockstep(hal::SocketCanPort& port, FirmwareSession<S>& session,
                   std::uint64_t answer_timeout_ns, LockstepStats& stats, std::string& error,
@@ -70,23 +107,24 @@ bool run_lockstep(hal::SocketCanPort& port, FirmwareSession<S>& session,
   LockstepCycles cycles;
   double rtt_sum_us = 0.0;
   fast_ns();  // calibrated here, not inside the first tick
+  PeerTimeout answer(answer_timeout_ns, kMaxWaitStepNs);
   while (!session.done()) {
     session.begin_tick();
     const std::uint64_t sync_ns = fast_ns();
-    const std::uint64_t deadline = sync_ns + answer_timeout_ns;
+    answer.restart(sync_ns);
     // No read before the first wait: the answer cannot be there yet, and a read that finds
     // nothing is a system call wasted (46 us inside UML).
     while (!session.inputs_ready()) {
-      const std::uint64_t t = fast_ns();
-      if (t >= deadline) {
+      if (answer.expired(fast_ns())) {
         session.send_stop();
         error = std::string("lockstep: no ") +
                 (session.feedback_ready() ? "torque actual (0x281)" : "feedback") +
-                " from the drive for " + std::to_string(answer_timeout_ns / 1'000'000'000ull) +
-                " s at tick " + std::to_string(session.tick());
+                " from the drive in " + std::to_string(answer_timeout_ns / 1'000'000'000ull) +
+                " s of waiting at tick " + std::to_string(session.tick());
         return false;
       }
-      wait_readable(port, deadline - t);
+      const std::uint64_t left = answer.remaining_ns();
+      wait_readable(port, left < kWaitSliceNs ? left : kWaitSliceNs);
       session.drain();
       // An NMT stop from the bus ends the run now: the drive, stopped by the same frame, will
       // not answer this SYNC (a client ending a --commands run raced the tick here).
