@@ -83,6 +83,8 @@ MUTATIONS = [
     M("encoder_stuck", "no stuck-counter check", CONTROLLER,
       "if (zero_run_[j] >= config_.stuck_ticks &&",
       "if (false && zero_run_[j] >= config_.stuck_ticks &&"),
+    M("encoder_stuck_unpowered", "stuck check also while no torque (brakes stop joints dead)",
+      CONTROLLER, "if (total == 0 && produced_torque_) {", "if (total == 0) {"),
     M("drive_fault", "no kDriveFault raise", CONTROLLER,
       "raise(Fault::kDriveFault);", "{}"),
     M("queue_underflow", "no kQueueUnderflow raise", CONTROLLER,

@@ -480,6 +480,44 @@ TEST(Safety, StuckCounterOfAMovingJointIsCategory0InTheSecondRepeatedReading) {
   expect_category0_after(r, [&] { r.feed(m.q); });
 }
 
+// The same dead stop after a disable is the holding brakes closing, not a stuck counter (seen
+// over vcan: a client's disable landed while J5 still moved, the brakes stopped it dead from
+// 3.6 rad/s, category 0 latched and the next enable was refused). J4 goes on at 0.5 rad/s while
+// the torque ramps down, then stops dead: no fault, and the arm can be enabled again and held.
+TEST(Safety, ADeadStopByTheBrakesAfterADisableIsNoStuckEncoder) {
+  Rig r(Method::kGravity);
+  const JointVec<double> q = loaded_hold(r);
+  Motion m{q, 3};
+  for (int k = 0; k < 40; ++k) {
+    m.step(0.5);
+    r.feed(m.q);
+  }
+  ASSERT_EQ(r.ctrl.state(), State::kHolding);
+  ASSERT_EQ(r.ctrl.disable(), Refusal::kNone);
+  for (int k = 0; k < 5; ++k) {
+    m.step(0.5);
+    r.feed(m.q);
+  }
+  for (int k = 0; k < 50; ++k)
+    r.feed(m.q);  // the brakes hold it
+  EXPECT_EQ(r.ctrl.state(), State::kDisabled);
+  EXPECT_EQ(r.ctrl.status().fault_history, 0u);
+  ASSERT_EQ(r.ctrl.enable(), Refusal::kNone);
+  for (int k = 0; k < 20; ++k)
+    r.feed(m.q);
+  EXPECT_EQ(r.ctrl.state(), State::kHolding);
+  EXPECT_EQ(r.ctrl.status().fault_history, 0u);
+  // And the check is armed again under torque: J4 moves, its counter stops dead.
+  for (int k = 0; k < 40; ++k) {
+    m.step(0.5);
+    r.feed(m.q);
+  }
+  ASSERT_EQ(r.ctrl.status().fault_history, 0u);
+  r.feed(m.q);
+  r.feed(m.q);
+  expect_category0_latched(r, Fault::kEncoderInvalid);
+}
+
 // A NaN reaching the torque sum (a corrupt friction parameter, evaluated only by the complete
 // method): kNonFinite in the tick the switch to complete first evaluates it, category 0 there.
 TEST(Safety, NonFiniteTorqueIsCategory0InItsTick) {

@@ -109,8 +109,9 @@ struct ControllerConfig {
   // quantisation: a drive holding a stale torque through a lost frame can exceed qdd_max) is
   // a glitch: rejected and coasted over; two in a row latch kEncoderInvalid.
   std::array<std::int32_t, kNumJoints> max_step_change_counts{};
-  // An encoder that repeats its value for `stuck_ticks` ticks while the reference moves faster
-  // than `stuck_velocity_rad_s` on that joint is stuck (kEncoderInvalid).
+  // An encoder that repeats its value for `stuck_ticks` ticks right after a step of
+  // `stuck_velocity_rad_s` or more, while the controller produces torque, is stuck
+  // (kEncoderInvalid). Without torque the brakes may stop the joint dead.
   S stuck_velocity_rad_s = S(0.05);
   std::uint32_t stuck_ticks = 2;
 };

@@ -497,8 +497,12 @@ class Controller {
           // sets the speed instead of being judged against it.
           speed_unknown_[j] = feedback_gap_[j];
           feedback_gap_[j] = false;
-          // Stuck: exact zero steps right after a step of a moving joint.
-          if (total == 0) {
+          // Stuck: exact zero steps right after a step of a moving joint, while the
+          // controller drives the arm. Without its torque (disabled, a fault's torque off)
+          // the holding brakes close and stop the joints dead: no evidence, the count starts
+          // again (seen over vcan: a disable from motion latched category 0, the next enable
+          // was refused).
+          if (total == 0 && produced_torque_) {
             if (zero_run_[j] == 0u)
               moving_step_[j] = enc.last_step();
             ++zero_run_[j];
@@ -763,6 +767,7 @@ class Controller {
       }
     }
     const bool producing = torque_enabled(status_.state) || fault_holding();
+    produced_torque_ = producing;
     bool slewed = false;
     for (Eigen::Index j = 0; j < kN; ++j) {
       S t = S(0);
@@ -854,6 +859,7 @@ class Controller {
   std::array<std::int64_t, kNumJoints> accepted_q28_{};  // angle at the last accepted reading
   std::array<std::uint32_t, kNumJoints> zero_run_{};
   std::array<std::int32_t, kNumJoints> moving_step_{};
+  bool produced_torque_ = false;  // the last tick's output: torque of the control law or hold
   bool first_read_done_ = false;
   Method method_from_ = Method::kGravity;
   std::uint32_t blend_left_ = 0;
