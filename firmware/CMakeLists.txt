@@ -13,3 +13,9 @@ if(NOT CMAKE_CROSSCOMPILING)
   # Lets tests forbid allocation around a call: Eigen::internal::set_is_malloc_allowed(false).
   target_compile_definitions(ffdrive_core PUBLIC EIGEN_RUNTIME_NO_MALLOC)
 endif()
+
+# The CAN node (include/ffdrive/node/, header-only): the core plus the HAL's interfaces
+# (hal/include/ffdrive/hal/hal.hpp: CanPort, EventSink), nothing else of the HAL.
+add_library(ffdrive_node_core INTERFACE)
+target_include_directories(ffdrive_node_core INTERFACE ${PROJECT_SOURCE_DIR}/hal/include)
+target_link_libraries(ffdrive_node_core INTERFACE ffdrive_core)

@@ -35,7 +35,8 @@ foreach(t ${SIM_TESTS})
   ffdrive_add_gtest(${t} sim ffdrive_core ffdrive_hal_host ffdrive_sim_lib)
 endforeach()
 
-# The core must stay hardware-free: no HAL header anywhere under firmware/ (outside target/).
+# The core must stay hardware-free: no HAL header anywhere under firmware/ (outside target/) but
+# the HAL's interfaces (hal.hpp) in the CAN node, firmware/include/ffdrive/node/.
 add_test(NAME ${FFDRIVE_TEST_PREFIX}unit.core_has_no_hal_include
          COMMAND ${PROJECT_SOURCE_DIR}/scripts/check-core-isolation.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(${FFDRIVE_TEST_PREFIX}unit.core_has_no_hal_include PROPERTIES LABELS unit)

@@ -3,13 +3,15 @@
 //
 // The 1 ms path is a compile-time seam: the control loop is a template on a type that models
 // `TickHal`, so the target pays no virtual call in the ISR. Slow peripherals (CAN, log, clock)
-// are small virtual interfaces used outside the tick.
+// are small virtual interfaces used outside the tick (the event log's sink too: the CAN node
+// posts to it at the end of a tick, firmware/include/ffdrive/node/).
 //
 // Implementations: hal/host (in-process, for the simulator and tests; SocketCAN comes with the
 // CAN work) and hal/target/mps2 (the MCU image under QEMU).
 
 #include <array>
 #include <concepts>
+#include <cstddef>
 #include <cstdint>
 
 #include "ffdrive/types.hpp"
@@ -41,6 +43,23 @@ class Log {
  public:
   virtual ~Log() = default;
   virtual void write(const char* line) = 0;  // one line, no newline needed
+};
+
+// One entry of a node's event log, fixed size: the code (defined by the node that posts it,
+// e.g. node::EventCode), the tick it happened in and two arguments. The node never formats
+// text: a sink stores the entry (a ring on the MCU, drained outside the tick) or turns it into
+// a line (the host, through a Log).
+inline constexpr std::size_t kEventArgs = 2;
+struct Event {
+  std::uint16_t code = 0;
+  std::uint32_t tick = 0;
+  std::array<std::uint32_t, kEventArgs> args{};
+};
+
+class EventSink {
+ public:
+  virtual ~EventSink() = default;
+  virtual void post(const Event& event) = 0;  // bounded, never blocks, never allocates
 };
 
 // A CAN (FD) frame as the bus carries it.
