@@ -45,7 +45,8 @@ else()
   ffdrive_strict_warnings(ffdrive_sim_lib)
 endif()
 target_include_directories(ffdrive_sim_lib ${_scope} ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(ffdrive_sim_lib ${_scope} ffdrive_core ffdrive_hal_host ${Simbody_LIBRARIES})
+target_link_libraries(ffdrive_sim_lib ${_scope} ffdrive_core ffdrive_node_core ffdrive_hal_host
+                      ${Simbody_LIBRARIES})
 
 add_library(ffdrive_cli STATIC ${CMAKE_CURRENT_SOURCE_DIR}/src/cli.cpp ${FFDRIVE_COMMIT_CPP})
 add_dependencies(ffdrive_cli ffdrive_commit_stamp)

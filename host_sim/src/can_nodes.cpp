@@ -74,60 +74,6 @@ void RigidDrivePlant::record(LogRow& row) const {
   row.motor_torque_actual_Nm = motor_torque_actual_Nm();
 }
 
-// ---- Bus state ----
-
-bool bus_state_emcy(hal::CanBusState from, hal::CanBusState to, std::uint32_t transitions,
-                    can::Emcy& out) {
-  out = can::Emcy{};
-  out.frame_id = static_cast<std::uint16_t>(to);
-  out.count = static_cast<std::uint16_t>(transitions > 0xFFFFu ? 0xFFFFu : transitions);
-  // Register 0x1001 as it stands after the change: generic + communication while not active.
-  out.error_register = to == hal::CanBusState::kErrorActive ? 0x00 : 0x11;
-  if (from == to)
-    return false;
-  if (from == hal::CanBusState::kBusOff) {
-    out.error_code = can::kEmcyBusOffRecovered;
-    return true;
-  }
-  switch (to) {
-    case hal::CanBusState::kErrorActive:
-      out.error_code = can::kEmcyNoError;
-      return true;
-    case hal::CanBusState::kErrorWarning:
-      out.error_code = can::kEmcyCommunication;
-      return true;
-    case hal::CanBusState::kErrorPassive:
-      out.error_code = can::kEmcyCanPassive;
-      return true;
-    case hal::CanBusState::kBusOff:
-      return false;  // off the bus: nothing can be sent; 0x8140 follows the recovery
-  }
-  return false;
-}
-
-bool BusStateMonitor::update(hal::CanBusState now, BusStateStats& stats, can::Emcy& emcy) {
-  if (now == state_)
-    return false;
-  const hal::CanBusState from = state_;
-  state_ = now;
-  ++stats.transitions;
-  switch (now) {
-    case hal::CanBusState::kErrorActive:
-      ++stats.to_error_active;
-      break;
-    case hal::CanBusState::kErrorWarning:
-      ++stats.to_error_warning;
-      break;
-    case hal::CanBusState::kErrorPassive:
-      ++stats.to_error_passive;
-      break;
-    case hal::CanBusState::kBusOff:
-      ++stats.to_bus_off;
-      break;
-  }
-  return bus_state_emcy(from, now, stats.transitions, emcy);
-}
-
 // ---- Drive node ----
 
 DriveTuning commission_drive(const robot::Description& desc, const JointVec<double>& pose) {
