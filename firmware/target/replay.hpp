@@ -16,6 +16,7 @@
 #include "ffdrive/control/controller.hpp"
 #include "ffdrive/control/setup.hpp"
 #include "ffdrive/fixed/fixed.hpp"
+#include "ffdrive/node/control_core.hpp"
 #include "ffdrive/robot/rnea.hpp"
 
 namespace ffdrive::replay {
@@ -119,14 +120,14 @@ class LapFeeder {
   bool active_ = false;
 };
 
-// The controller with its model (the scenario's constants; the controller runs on its own copy).
+// The controller of the scenario, built through the firmware's composition root
+// (node::ControlCore: the controller owns its copy of the scenario's model constants; its
+// queue feeder is unused, the lap feeder below plays the producer).
 template <typename S>
-struct Rig {
-  robot::RneaModel<S> model;
-  control::Controller<S> ctrl;
+struct Rig : node::ControlCore<S> {
   Rig(const robot::RneaModel<S>& m, const control::Gains<S>& g)
-      : model(m),
-        ctrl(control::make_config<S>(robot::nominal(), g, control::Method::kComplete), model) {}
+      : node::ControlCore<S>(
+            control::make_config<S>(robot::nominal(), g, control::Method::kComplete), m) {}
 };
 
 // Applies one tick's command; refusals are part of the recording (deterministic on both).
@@ -136,16 +137,16 @@ void apply(Rig<S>& rig, LapFeeder& feeder, Command c) {
     case Command::kNone:
       return;
     case Command::kEnable:
-      rig.ctrl.enable();
+      rig.controller().enable();
       return;
     case Command::kSetPd:
-      rig.ctrl.set_method(control::Method::kPd);
+      rig.controller().set_method(control::Method::kPd);
       return;
     case Command::kSetGravity:
-      rig.ctrl.set_method(control::Method::kGravity);
+      rig.controller().set_method(control::Method::kGravity);
       return;
     case Command::kSetComplete:
-      rig.ctrl.set_method(control::Method::kComplete);
+      rig.controller().set_method(control::Method::kComplete);
       return;
     case Command::kLoadForward:
       feeder.load(false);
@@ -154,7 +155,7 @@ void apply(Rig<S>& rig, LapFeeder& feeder, Command c) {
       feeder.load(true);
       return;
     case Command::kStart:
-      rig.ctrl.start();
+      rig.controller().start();
       return;
   }
 }
@@ -165,13 +166,13 @@ const control::TickOutput<S>& step(Rig<S>& rig, LapFeeder& feeder, std::uint32_t
                                    const std::uint32_t (&encoder_raw)[kNumJoints], Command c,
                                    Clock& clock) {
   apply(rig, feeder, c);
-  feeder.fill(rig.ctrl.queue());
+  feeder.fill(rig.controller().queue());
   control::TickInput in;
   in.tick = tick;
   for (std::size_t j = 0; j < kNumJoints; ++j)
     in.encoder_raw[j] = encoder_raw[j];
   in.encoder_read_ok = true;
-  return rig.ctrl.tick(in, clock);
+  return rig.controller().tick(in, clock);
 }
 
 }  // namespace ffdrive::replay

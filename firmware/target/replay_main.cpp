@@ -67,7 +67,7 @@ void latch_encoders(std::uint32_t k) {
 
 void compare(std::uint32_t k, const control::TickOutput<Scalar>& out) {
   const golden::Tick& g = golden::kTickData[k];
-  const auto& st = g_rig->ctrl.status();
+  const auto& st = g_rig->controller().status();
   bool torque_ok = true, equal = true;
   for (std::size_t j = 0; j < kNumJoints; ++j) {
     const Scalar host = Codec::decode(g.torque[j]);

@@ -7,6 +7,7 @@
 #include "ffdrive/control/controller.hpp"
 #include "ffdrive/control/setup.hpp"
 #include "ffdrive/hal/inproc.hpp"
+#include "ffdrive/node/control_core.hpp"
 #include "ffdrive/sim/progress.hpp"
 
 namespace ffdrive::sim {
@@ -69,11 +70,12 @@ ExperimentResult run(const std::vector<JointVec<double>>& q_points, const Experi
   control::ControllerConfig<S> ccfg = control::make_config<S>(desc, gains, cfg.method);
   for (std::size_t j = 0; j < kNumJoints; ++j)
     ccfg.zero_counts[j] = cfg.plant.encoder_zero_counts[j];
-  const std::unique_ptr<control::Controller<S>> owned =
-      load_data ? std::make_unique<control::Controller<S>>(
+  // Built through the firmware's composition root (the controller owns its model).
+  const std::unique_ptr<node::ControlCore<S>> core =
+      load_data ? std::make_unique<node::ControlCore<S>>(
                       ccfg, model, robot::link_parameters(arm, kNumJoints - 1))
-                : std::make_unique<control::Controller<S>>(ccfg, model);
-  control::Controller<S>& ctrl = *owned;
+                : std::make_unique<node::ControlCore<S>>(ccfg, model);
+  control::Controller<S>& ctrl = core->controller();
   if (load_data) {
     // Told at boot; it takes effect at the first tick.
     const control::Refusal pr = ctrl.set_payload(cfg.controller_payload);
@@ -151,21 +153,11 @@ ExperimentResult run(const std::vector<JointVec<double>>& q_points, const Experi
     progress.update(res.log.size());
   }
 
-  std::size_t next = 0;
-  auto feed = [&]() {
-    while (next < q_points.size()) {
-      traj::QueuedPoint p;
-      std::size_t bad = 0;
-      if (traj::rad_to_q28(q_points[next], p.q_q28, &bad) != traj::AngleStatus::kOk) {
-        return false;
-      }
-      p.last = next + 1 == q_points.size();
-      if (ctrl.queue().push(p) != traj::RingStatus::kOk)
-        break;  // full: next tick
-      ++next;
-    }
-    return true;
-  };
+  // The producer: the points into the queue as it frees up (full: next tick).
+  node::QueueFeeder& feeder = core->feeder();
+  feeder.set_points(q_points.data(), q_points.size());
+  feeder.begin();
+  auto feed = [&]() { return feeder.feed(ctrl.queue()); };
   if (!feed()) {
     res.message = "a joint point is outside the Q3.28 range";
     return res;

@@ -144,7 +144,7 @@ int generate(const char* variant, const char* out_path, std::size_t min_ticks) {
   bool was_holding = false;
   std::vector<std::uint32_t> lap_ticks;
   for (std::uint32_t t = 0;; ++t) {
-    const auto st = rig->ctrl.state();
+    const auto st = rig->controller().state();
     const bool holding = st == control::State::kHolding;
     if (holding && !was_holding)
       holding_since = t;
@@ -169,7 +169,7 @@ int generate(const char* variant, const char* out_path, std::size_t min_ticks) {
       }
     } else if (st == control::State::kFault) {
       std::fprintf(stderr, "golden_gen: controller faulted at tick %u (faults 0x%x)\n", t,
-                   rig->ctrl.status().faults);
+                   rig->controller().status().faults);
       return 1;
     }
     Row r{};
@@ -178,7 +178,7 @@ int generate(const char* variant, const char* out_path, std::size_t min_ticks) {
       r.encoder[j] = enc[j];
     r.command = c;
     const auto& out = replay::step(*rig, feeder, t, r.encoder, c, clock);
-    const auto& status = rig->ctrl.status();
+    const auto& status = rig->controller().status();
     r.state = status.state;
     r.power_on = out.power_stage_on;
     r.saturated_mask = status.saturated_mask;
@@ -197,8 +197,9 @@ int generate(const char* variant, const char* out_path, std::size_t min_ticks) {
       return 1;
     }
   }
-  if (rig->ctrl.status().refused_commands != 0u) {
-    std::fprintf(stderr, "golden_gen: %u commands refused\n", rig->ctrl.status().refused_commands);
+  if (rig->controller().status().refused_commands != 0u) {
+    std::fprintf(stderr, "golden_gen: %u commands refused\n",
+                 rig->controller().status().refused_commands);
     return 1;
   }
 
@@ -206,7 +207,7 @@ int generate(const char* variant, const char* out_path, std::size_t min_ticks) {
   // encoder counts and commands (and a clock running at another rate) must reproduce every
   // output exactly, as the target image will be asked to.
   {
-    auto again = std::make_unique<replay::Rig<S>>(rig->model, gains);
+    auto again = std::make_unique<replay::Rig<S>>(rig->model(), gains);
     replay::LapFeeder feeder2(points, static_cast<std::uint32_t>(gate.size()));
     Clock other;
     other.cycles = 12345u;
@@ -215,9 +216,9 @@ int generate(const char* variant, const char* out_path, std::size_t min_ticks) {
       const Row& r = rows[k];
       const auto& out =
           replay::step(*again, feeder2, static_cast<std::uint32_t>(k), r.encoder, r.command, other);
-      bool ok = again->ctrl.status().state == r.state && out.power_stage_on == r.power_on &&
-                again->ctrl.status().saturated_mask == r.saturated_mask &&
-                again->ctrl.status().faults == r.faults;
+      bool ok = again->controller().status().state == r.state && out.power_stage_on == r.power_on &&
+                again->controller().status().saturated_mask == r.saturated_mask &&
+                again->controller().status().faults == r.faults;
       for (std::size_t j = 0; j < kNumJoints; ++j)
         ok = ok &&
              static_cast<std::int64_t>(Codec::encode(out.motor_torque_Nm[j])) == r.torque_raw[j];
@@ -232,7 +233,7 @@ int generate(const char* variant, const char* out_path, std::size_t min_ticks) {
   }
 
   // The model's scalars in the replay's fixed order.
-  robot::RneaModel<S> model = rig->model;
+  robot::RneaModel<S> model = rig->model();
   std::vector<typename Codec::Raw> model_raw;
   replay::for_each_scalar(model, [&](S& v) { model_raw.push_back(Codec::encode(v)); });
 
@@ -294,7 +295,7 @@ int generate(const char* variant, const char* out_path, std::size_t min_ticks) {
   std::printf(
       "golden_gen: %s: %zu gate points, %zu ticks, %u laps, %u saturated ticks; a replay from "
       "the recorded inputs reproduces every tick\n",
-      variant, gate.size(), rows.size(), lap, rig->ctrl.status().saturated_ticks);
+      variant, gate.size(), rows.size(), lap, rig->controller().status().saturated_ticks);
   return 0;
 }
 
