@@ -32,17 +32,23 @@ concept TickHal = requires(H& h, EncoderRaw& raw, const MotorTorque& torque, boo
   { h.cycle_count() } -> std::same_as<std::uint32_t>;  // free-running, for stage timers
 };
 
-// Slow peripherals.
+// Slow peripherals. The interfaces are used through references and never owned (or deleted)
+// through a base pointer: their destructors are protected and not virtual, so no vtable carries
+// a deleting destructor, which would pull operator delete (the heap) into an MCU image.
 class Clock {
  public:
-  virtual ~Clock() = default;
   virtual std::uint64_t monotonic_ns() = 0;
+
+ protected:
+  ~Clock() = default;
 };
 
 class Log {
  public:
-  virtual ~Log() = default;
   virtual void write(const char* line) = 0;  // one line, no newline needed
+
+ protected:
+  ~Log() = default;
 };
 
 // One entry of a node's event log, fixed size: the code (defined by the node that posts it,
@@ -58,8 +64,10 @@ struct Event {
 
 class EventSink {
  public:
-  virtual ~EventSink() = default;
   virtual void post(const Event& event) = 0;  // bounded, never blocks, never allocates
+
+ protected:
+  ~EventSink() = default;
 };
 
 // A CAN (FD) frame as the bus carries it.
@@ -81,12 +89,14 @@ enum class CanBusState : std::uint8_t { kErrorActive, kErrorWarning, kErrorPassi
 
 class CanPort {
  public:
-  virtual ~CanPort() = default;
   virtual CanStatus send(const CanFrame& frame) = 0;  // never blocks
   virtual CanStatus receive(CanFrame& frame) = 0;     // kWouldBlock when nothing is pending
   // The state as the port last learnt it; a port that cannot tell (the in-memory bus) is
   // always error-active.
   virtual CanBusState bus_state() const { return CanBusState::kErrorActive; }
+
+ protected:
+  ~CanPort() = default;
 };
 
 constexpr const char* to_string(CanBusState s) {

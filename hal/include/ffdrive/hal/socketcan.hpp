@@ -72,7 +72,7 @@ class SocketCanPort final : public CanPort {
   static constexpr std::size_t kParkSlots = 16;  // distinct identifiers parked at once
 
   explicit SocketCanPort(const char* ifname, SocketCanOps& ops = system_socketcan_ops());
-  ~SocketCanPort() override;
+  ~SocketCanPort();
   SocketCanPort(const SocketCanPort&) = delete;
   SocketCanPort& operator=(const SocketCanPort&) = delete;
 

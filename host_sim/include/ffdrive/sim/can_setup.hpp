@@ -23,7 +23,7 @@ bool plan_for_run(const std::string& points_file, const std::string& path_list,
 class LineFile final : public hal::Log {
  public:
   explicit LineFile(const std::string& path);
-  ~LineFile() override;
+  ~LineFile();
   LineFile(const LineFile&) = delete;
   LineFile& operator=(const LineFile&) = delete;
   void write(const char* line) override;
