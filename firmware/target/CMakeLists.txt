@@ -35,6 +35,16 @@ endfunction()
 
 ffdrive_add_image(ffdrive_boot SOURCES boot_main.cpp)
 
+# The CAN node image: node::Firmware (controller, queue feeder, CAN node) in the SysTick
+# interrupt against a loopback drive; its no_heap test covers the node's code.
+ffdrive_add_image(ffdrive_node SOURCES node_main.cpp)
+target_link_libraries(ffdrive_node PRIVATE ffdrive_node_core)
+if(FFDRIVE_SCALAR_VARIANT STREQUAL "fixed")
+  target_compile_definitions(ffdrive_node PRIVATE FFDRIVE_VARIANT_FIXED)
+endif()
+# robot::nominal() is built in main before SysTick starts (as in the replay image).
+target_compile_options(ffdrive_node PRIVATE -fno-threadsafe-statics)
+
 # ---- Golden-vector replay --------------------------------------------------------------------
 # The generator is a host program: the cross build compiles it with the host compiler and runs
 # it at build time, so the vectors always match the current core and nothing large is committed.
