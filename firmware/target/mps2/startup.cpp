@@ -17,6 +17,10 @@ int main();
 void Reset_Handler();
 void Default_Handler();
 void ISR_SysTick();
+// UART0's handlers (hal/target/mps2/uart.hpp): an image that drives the UART defines them; in
+// the others they are Default_Handler itself (and UART0's interrupts are never enabled there).
+void ISR_Uart0Rx() __attribute__((weak, alias("Default_Handler")));
+void ISR_Uart0Tx() __attribute__((weak, alias("Default_Handler")));
 // Nothing runs at exit: _init/_fini exist because newlib's pieces reference them.
 void _init() {}
 void _fini() {}
@@ -70,11 +74,12 @@ extern "C" __attribute__((section(".isr_vector"), used)) const Vector g_vectors[
     nullptr,
     Default_Handler,  // PendSV
     ISR_SysTick,
-    // External interrupts (UART, timers) are not used: all land on Default_Handler.
+    // External interrupts: UART0 RX (IRQ 0) and TX (IRQ 1) on AN385/AN386; the others (timers,
+    // the other UARTs, the UART overrun IRQ 12) are not used and land on Default_Handler.
+    ISR_Uart0Rx, ISR_Uart0Tx, Default_Handler, Default_Handler, Default_Handler, Default_Handler,
     Default_Handler, Default_Handler, Default_Handler, Default_Handler, Default_Handler,
     Default_Handler, Default_Handler, Default_Handler, Default_Handler, Default_Handler,
     Default_Handler, Default_Handler, Default_Handler, Default_Handler, Default_Handler,
     Default_Handler, Default_Handler, Default_Handler, Default_Handler, Default_Handler,
     Default_Handler, Default_Handler, Default_Handler, Default_Handler, Default_Handler,
-    Default_Handler, Default_Handler, Default_Handler, Default_Handler, Default_Handler,
-    Default_Handler, Default_Handler};
+    Default_Handler};

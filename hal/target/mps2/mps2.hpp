@@ -36,6 +36,18 @@ inline void wait_for_interrupt() {
   __asm volatile("wfi" ::: "memory");
 }
 
+// Sleeps until an interrupt unless `ready()` already holds, without the race of testing and
+// then sleeping: with interrupts masked an interrupt that comes after the test stays pending and
+// wakes the wfi at once (ARMv7-M: a pending interrupt wakes WFI even when PRIMASK masks it); it
+// is taken when the mask is lifted.
+template <typename Ready>
+inline void sleep_unless(Ready ready) {
+  __asm volatile("cpsid i" ::: "memory");
+  if (!ready())
+    __asm volatile("wfi" ::: "memory");
+  __asm volatile("cpsie i" ::: "memory");
+}
+
 // ARM semihosting: operation in r0, argument in r1, `bkpt 0xAB` on M-profile.
 inline std::uint32_t semihost_call(std::uint32_t op, const void* arg) {
   register std::uint32_t r0 __asm("r0") = op;

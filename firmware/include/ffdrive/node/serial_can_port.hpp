@@ -71,6 +71,7 @@ class RingByteStream final : public ByteStream {
   }
   bool tx_pop(std::uint8_t& byte) { return tx_.pop(byte) == traj::RingStatus::kOk; }
   bool tx_pending() const { return !tx_.empty(); }
+  bool rx_pending() const { return !rx_.empty(); }
 
   // Received bytes lost because the RX ring was full (the frame side read too slowly).
   std::uint32_t rx_lost() const { return rx_lost_.load(std::memory_order_relaxed); }
