@@ -10,10 +10,11 @@ ffdrive_core_flags(ffdrive_board)
 
 set(FFDRIVE_LINKER_SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/mps2/mps2.ld)
 
-# ffdrive_add_image(<name> SOURCES ... [ARGS ...]): an ELF image, its size printed after the
-# build, a `target` test that runs it under QEMU and a `target` test that its link has no heap.
+# ffdrive_add_image(<name> SOURCES ... [NO_RUN]): an ELF image, its size printed after the
+# build, a `target` test that runs it under QEMU (not with NO_RUN: the image needs a peer, its
+# test is its own) and a `target` test that its link has no heap.
 function(ffdrive_add_image name)
-  cmake_parse_arguments(IMG "" "" "SOURCES" ${ARGN})
+  cmake_parse_arguments(IMG "NO_RUN" "" "SOURCES" ${ARGN})
   add_executable(${name} ${IMG_SOURCES} $<TARGET_OBJECTS:ffdrive_board>)
   set_target_properties(${name} PROPERTIES SUFFIX ".elf")
   target_link_libraries(${name} PRIVATE ffdrive_board ffdrive_core)
@@ -23,10 +24,12 @@ function(ffdrive_add_image name)
   ffdrive_core_flags(${name})
   add_custom_command(TARGET ${name} POST_BUILD COMMAND ${CMAKE_SIZE} $<TARGET_FILE:${name}>
                      VERBATIM)
-  add_test(NAME ${FFDRIVE_TEST_PREFIX}${name}.qemu
-           COMMAND ${PROJECT_SOURCE_DIR}/scripts/run-qemu.sh ${FFDRIVE_QEMU_MACHINE}
-                   $<TARGET_FILE:${name}>)
-  set_tests_properties(${FFDRIVE_TEST_PREFIX}${name}.qemu PROPERTIES LABELS target TIMEOUT 300)
+  if(NOT IMG_NO_RUN)
+    add_test(NAME ${FFDRIVE_TEST_PREFIX}${name}.qemu
+             COMMAND ${PROJECT_SOURCE_DIR}/scripts/run-qemu.sh ${FFDRIVE_QEMU_MACHINE}
+                     $<TARGET_FILE:${name}>)
+    set_tests_properties(${FFDRIVE_TEST_PREFIX}${name}.qemu PROPERTIES LABELS target TIMEOUT 300)
+  endif()
   add_test(NAME ${FFDRIVE_TEST_PREFIX}${name}.no_heap
            COMMAND ${PROJECT_SOURCE_DIR}/scripts/check-no-heap.sh ${CMAKE_NM}
                    $<TARGET_FILE:${name}>)
@@ -44,6 +47,21 @@ if(FFDRIVE_SCALAR_VARIANT STREQUAL "fixed")
 endif()
 # robot::nominal() is built in main before SysTick starts (as in the replay image).
 target_compile_options(ffdrive_node PRIVATE -fno-threadsafe-statics)
+
+# The UART echo image: the board's CAN port over UART0 (node::SerialCanPort on the interrupt-
+# driven CMSDK UART driver, hal/target/mps2/uart.hpp) answers each frame with identifier + 1.
+# Its test drives it through QEMU's serial chardev on a Unix socket with an independent Python
+# encoder and decoder of the framing (tests/target/uart_echo.py).
+ffdrive_add_image(ffdrive_uart_echo SOURCES uart_echo_main.cpp NO_RUN)
+target_link_libraries(ffdrive_uart_echo PRIVATE ffdrive_node_core)
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_FOUND)
+  add_test(NAME ${FFDRIVE_TEST_PREFIX}ffdrive_uart_echo.qemu
+           COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tests/target/uart_echo.py
+                   ${FFDRIVE_QEMU} ${FFDRIVE_QEMU_MACHINE} $<TARGET_FILE:ffdrive_uart_echo>)
+  set_tests_properties(${FFDRIVE_TEST_PREFIX}ffdrive_uart_echo.qemu PROPERTIES LABELS target
+                                                                               TIMEOUT 300)
+endif()
 
 # ---- Golden-vector replay --------------------------------------------------------------------
 # The generator is a host program: the cross build compiles it with the host compiler and runs
