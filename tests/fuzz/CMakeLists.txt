@@ -1,5 +1,5 @@
 # fuzz: libFuzzer harnesses for the frame codec, the command parser, the firmware session's frame
-# handling and the parameter-file loader (docs/reliability.md). libFuzzer needs clang
+# handling, the parameter-file loader and the UART framing's decoder (docs/reliability.md). libFuzzer needs clang
 # (-fsanitize=fuzzer) while the host presets build with g++, so each harness is compiled by a
 # custom command that calls clang++ directly; the harnesses include header-only code only (codec,
 # controller, session, parameter file), so nothing built by g++ is linked in.
@@ -13,7 +13,7 @@ endif()
 # The committed seed corpus is written by this generator (g++, strict warnings, so it keeps
 # compiling with the protocol): fuzz_seed_gen tests/fuzz/corpus
 add_executable(fuzz_seed_gen seed_gen.cpp)
-target_link_libraries(fuzz_seed_gen PRIVATE ffdrive_core)
+target_link_libraries(fuzz_seed_gen PRIVATE ffdrive_core ffdrive_node_core)
 ffdrive_strict_warnings(fuzz_seed_gen)
 
 set(FFDRIVE_FUZZ_SECONDS 60 CACHE STRING "Seconds each fuzz test runs its harness")
@@ -54,7 +54,7 @@ set(_fuzz_flags
     -isystem ${FFDRIVE_EIGEN_DIR})
 
 # harness name -> source; the seeds live in corpus/<name>/.
-foreach(name codec command session param_file)
+foreach(name codec command session param_file serial_frame)
   set(src ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_${name}.cpp)
   set(bin ${CMAKE_CURRENT_BINARY_DIR}/fuzz_${name})
   add_custom_command(

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "ffdrive/can/codec.hpp"
+#include "ffdrive/node/serial_frame.hpp"
 #include "ffdrive/params/param_file.hpp"
 #include "fuzz_common.hpp"
 
@@ -37,6 +38,19 @@ void append_frame(Bytes& out, const can::Frame& f) {
     out.push_back(f.data[i]);
 }
 
+// A frame as the UART framing puts it on the wire (node/serial_frame.hpp).
+void append_serial(Bytes& out, std::uint32_t id, std::uint8_t len, bool fd, std::uint8_t fill) {
+  hal::CanFrame f;
+  f.id = id;
+  f.len = len;
+  f.fd = fd;
+  for (std::size_t i = 0; i < len; ++i)
+    f.data[i] = static_cast<std::uint8_t>(fill + 3 * i);
+  std::uint8_t enc[node::kSerialMaxEncodedBytes];
+  const std::size_t n = node::encode_serial_frame(f, enc, sizeof enc);
+  out.insert(out.end(), enc, enc + n);
+}
+
 Bytes one(const can::Frame& f) {
   Bytes b;
   append_frame(b, f);
@@ -57,7 +71,9 @@ can::Frame cmd_frame(can::CommandCode c, std::uint8_t arg = 0) {
 
 int main(int argc, char** argv) {
   if (argc != 2) {
-    std::fprintf(stderr, "usage: %s CORPUS_DIR (holding codec/ command/ session/ param_file/)\n",
+    std::fprintf(stderr,
+                 "usage: %s CORPUS_DIR (holding codec/ command/ session/ param_file/ "
+                 "serial_frame/)\n",
                  argv[0]);
     return 2;
   }
@@ -277,6 +293,26 @@ int main(int argc, char** argv) {
   s1.push_back(0x04);  // a stray frame
   append_frame(s1, cmd_frame(can::CommandCode::kClearFault));
   ok &= write(dir + "/session/run_fault_clear", s1);
+
+  // The UART framing: every classic and FD length in one stream; noise, a cut frame and frames
+  // with zeros (many COBS runs) in another.
+  Bytes all_lengths;
+  for (std::uint8_t len = 0; len <= 8; ++len)
+    append_serial(all_lengths, 0x100u + len, len, false, len);
+  for (int n : {12, 16, 20, 24, 32, 48, 64}) {
+    const auto len = static_cast<std::uint8_t>(n);
+    append_serial(all_lengths, 0x600u + len, len, true, len);
+  }
+  ok &= write(dir + "/serial_frame/all_lengths", all_lengths);
+  Bytes noisy{0x11, 0x22, 0x33, 0xFF};
+  Bytes cut;
+  append_serial(cut, 0x181, 8, false, 1);
+  noisy.insert(noisy.end(), cut.begin(), cut.begin() + 7);
+  append_serial(noisy, 0x000, 64, true, 0);  // id 0, a zero first byte: runs of every length
+  append_serial(noisy, 0x7FF, 0, false, 0);
+  noisy.push_back(0x00);
+  noisy.push_back(0x00);
+  ok &= write(dir + "/serial_frame/noise_cut_zeros", noisy);
 
   if (!ok) {
     std::fprintf(stderr, "seed_gen: cannot write under %s\n", dir.c_str());
