@@ -149,6 +149,7 @@ def main():
             return 1
         link = Link(sock)
         failures = []
+        timing = []
         sent = 0
         garbage = 0
 
@@ -167,10 +168,18 @@ def main():
             for n in FD_LENGTHS:
                 frames.append((0x300 + n, bytes(rng.randrange(256) for _ in range(n)), True))
             frames.append((0x000, bytes(64), True))  # all zeros: every byte stuffed
-            for f in frames:
+            # The first answer waits for the board's start too: timed apart.
+            for k, f in enumerate(frames):
+                t0 = time.monotonic()
                 sock.sendall(encode(*f))
                 sent += 1
                 check([f], link.frames(1, 20.0))
+                dt_ms = 1e3 * (time.monotonic() - t0)
+                if k == 0:
+                    timing.append("first answer (with the board's start): %.1f ms" % dt_ms)
+                else:
+                    timing.append("round trip, %d payload bytes%s (%d on the wire): %.2f ms" %
+                                  (len(f[1]), " FD" if f[2] else "", len(encode(*f)), dt_ms))
             # 2. Line noise (no marker) and a frame cut short; the next frames must still come through.
             noise = bytes(rng.randrange(1, 256) for _ in range(100))
             sock.sendall(noise)
@@ -184,9 +193,13 @@ def main():
                 fd = rng.random() < 0.5
                 n = rng.choice(FD_LENGTHS) if fd else rng.randrange(9)
                 burst.append((rng.randrange(0x7FE), bytes(rng.randrange(256) for _ in range(n)), fd))
-            sock.sendall(b"".join(encode(*f) for f in burst))
+            t0 = time.monotonic()
+            blob = b"".join(encode(*f) for f in burst)
+            sock.sendall(blob)
             sent += len(burst)
             check(burst, link.frames(len(burst), 60.0))
+            timing.append("a burst of %d frames (%d bytes): %.1f ms until the last answer" %
+                          (len(burst), len(blob), 1e3 * (time.monotonic() - t0)))
             # 4. The stop frame, then the image's counters.
             sock.sendall(encode(STOP_ID, b"", False))
             sent += 1
@@ -221,6 +234,8 @@ def main():
         failures.append("QEMU exit status %d" % proc.returncode)
     if "PASS" not in text.split():
         failures.append("the image did not print PASS")
+    for t in timing:
+        print("uart_echo: " + t)
     for f in failures:
         print("uart_echo: " + f)
     print("uart_echo: %d frames sent, %d answers checked, %s" %
