@@ -94,6 +94,14 @@ int main(int argc, char** argv) {
   if (!can.open())
     return cli::fail(kProgram, "cannot open the CAN interface " + o.can + ": " +
                                    std::strerror(can.last_errno()));
+  // The report file is opened before the run, so a bad path is refused before anything is
+  // bridged rather than losing the counters at the end.
+  std::FILE* report = nullptr;
+  if (!o.report.empty()) {
+    report = std::fopen(o.report.c_str(), "w");
+    if (report == nullptr)
+      return cli::fail(kProgram, "cannot write " + o.report + ": " + std::strerror(errno));
+  }
   const int fd = ffdrive::sim::open_serial_endpoint(ep, error);
   if (fd < 0)
     return cli::fail(kProgram, error);
@@ -116,15 +124,12 @@ int main(int argc, char** argv) {
   const std::string counters = bridge.counters() + socket_counters(can.stats());
   std::fputs(counters.c_str(), stdout);
   std::fflush(stdout);
-  if (!o.report.empty()) {
-    if (std::FILE* r = std::fopen(o.report.c_str(), "w")) {
-      std::fputs(counters.c_str(), r);
-      std::fclose(r);
-    } else {
-      cli::fail(kProgram, "cannot write " + o.report);
-    }
-  }
   ::close(fd);
+  if (report != nullptr) {
+    const bool written = std::fputs(counters.c_str(), report) >= 0;
+    if (std::fclose(report) != 0 || !written)
+      return cli::fail(kProgram, "cannot write the counters to " + o.report);
+  }
   switch (bridge.end()) {
     case UartBridge::End::kRunning:
       return cli::kExitOk;  // a signal or --max-s

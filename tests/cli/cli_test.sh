@@ -29,6 +29,7 @@ sim_opts="--method --points --path --payload-kg --controller-payload-kg --seed -
 plant_opts="--can --points --path --seed --payload-kg --rigid --excitation --torque-actual --stuck-encoder --block-joint --command-timeout --idle-timeout-s --out --help --version"
 fw_opts="--can --inproc --merge --decode --bus-load --mode --method --points --path --scalar --commands --no-auto-enable --duration-s --settle-s --after-stop-s --feedback-timeout --deadline-us --payload-kg --seed --out --quiet --help --version"
 canfault_opts="--a --b --loss --burst-every --burst-len --delay-ms --delay-p --dup --reorder --seed --max-s --report --help --version"
+uart_bridge_opts="--serial --can --max-s --report --help --version"
 ident_opts="excite run identify validate header all --help --version"
 excite_opts="--out --harmonics --base-hz --periods --iterations --seed --help"
 run_opts="--excitation --out --seed --payload-kg --method --torque-noise --can --quiet --help"
@@ -52,10 +53,10 @@ bad_params="$src/tests/fuzz/corpus/param_file/bit_flipped"
 
 case "$case_name" in
 help)
-  for p in sim plant fw canfault; do
+  for p in sim plant fw canfault uart-bridge; do
     run "$bin/ffdrive-$p" --help
     check "ffdrive-$p --help exits 0" $? "$(one_line "$err")"
-    eval "lists_all ffdrive-$p \$${p}_opts"
+    eval "lists_all ffdrive-$p \$$(echo "$p" | tr - _)_opts"
     grep -q "^Exit status: 0 ok; 1 " "$out"
     check "ffdrive-$p --help documents the exit status" $?
     run "$bin/ffdrive-$p" -h
@@ -86,7 +87,7 @@ help)
   check "ffdrive-ident identify --help: --decimation with its range and default" $?
   ;;
 version)
-  for p in sim ident plant fw canfault; do
+  for p in sim ident plant fw canfault uart-bridge; do
     run "$bin/ffdrive-$p" --version
     check "ffdrive-$p --version exits 0" $? "$(one_line "$err")"
     line=$(cat "$out")
@@ -116,7 +117,7 @@ errors)
     grep -q -- "--help" "$err"
     check "$name: the hint to run --help" $? "$(one_line "$err")"
   }
-  for p in sim ident plant fw canfault; do
+  for p in sim ident plant fw canfault uart-bridge; do
     refused "ffdrive-$p --bogus" ffdrive-$p --bogus
   done
   refused "ffdrive-sim --payload-kg 11" ffdrive-sim --payload-kg 11
@@ -146,6 +147,10 @@ errors)
   refused "ffdrive-canfault --loss 2" ffdrive-canfault --a x --b y --loss 2
   refused "ffdrive-canfault --burst-len >= --burst-every" ffdrive-canfault --a x --b y --burst-every 2 --burst-len 2
   refused "ffdrive-canfault without --b" ffdrive-canfault --a x
+  refused "ffdrive-uart-bridge without --can" ffdrive-uart-bridge --serial unix:x
+  refused "ffdrive-uart-bridge --serial bogus:x" ffdrive-uart-bridge --serial bogus:x --can vcan0
+  grep -q -- "--serial: " "$err"
+  check "ffdrive-uart-bridge --serial bogus:x names the option" $? "$(one_line "$err")"
   ;;
 opt_equals)
   run "$bin/ffdrive-ident" header --params="$valid_params" --out="$work/eq.hpp"
