@@ -148,9 +148,9 @@ errors)
   refused "ffdrive-canfault --burst-len >= --burst-every" ffdrive-canfault --a x --b y --burst-every 2 --burst-len 2
   refused "ffdrive-canfault without --b" ffdrive-canfault --a x
   refused "ffdrive-uart-bridge without --can" ffdrive-uart-bridge --serial unix:x
-  refused "ffdrive-uart-bridge --serial bogus:x" ffdrive-uart-bridge --serial bogus:x --can vcan0
+  refused "ffdrive-uart-bridge --serial tcp:nohost" ffdrive-uart-bridge --serial tcp:nohost --can vcan0
   grep -q -- "--serial: " "$err"
-  check "ffdrive-uart-bridge --serial bogus:x names the option" $? "$(one_line "$err")"
+  check "ffdrive-uart-bridge --serial tcp:nohost names the option" $? "$(one_line "$err")"
   ;;
 opt_equals)
   run "$bin/ffdrive-ident" header --params="$valid_params" --out="$work/eq.hpp"
