@@ -56,7 +56,8 @@ if(Python3_FOUND)
   set_tests_properties(${FFDRIVE_TEST_PREFIX}unit.mutation_list PROPERTIES LABELS unit)
 endif()
 
-# The core must stay hardware-free: no HAL header anywhere under firmware/ (outside target/).
+# The core must stay hardware-free: no HAL header anywhere under firmware/ (outside target/) but
+# the HAL's interfaces (hal.hpp) in the CAN node, firmware/include/ffdrive/node/.
 add_test(NAME ${FFDRIVE_TEST_PREFIX}unit.core_has_no_hal_include
          COMMAND ${PROJECT_SOURCE_DIR}/scripts/check-core-isolation.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(${FFDRIVE_TEST_PREFIX}unit.core_has_no_hal_include PROPERTIES LABELS unit)
