@@ -158,6 +158,14 @@ void come_to_rest(Rig& r, Motion& m) {
   } while (m.v_rad_s != 0.0);
 }
 
+// Moves the motion's joint towards v_rad_s for `ticks` ticks, a tick of feedback each.
+void move(Rig& r, Motion& m, double v_rad_s, int ticks) {
+  for (int k = 0; k < ticks; ++k) {
+    m.step(v_rad_s);
+    r.feed(m.q);
+  }
+}
+
 // The command one slew step nearer zero: a torque removal's ramp.
 double toward_zero(double prev_Nm, double rate_Nm) {
   return prev_Nm > rate_Nm ? prev_Nm - rate_Nm : prev_Nm < -rate_Nm ? prev_Nm + rate_Nm : 0.0;
@@ -467,10 +475,7 @@ TEST(Safety, StuckCounterOfAMovingJointIsCategory0InTheSecondRepeatedReading) {
   Rig r(Method::kGravity);
   const JointVec<double> q = loaded_hold(r);
   Motion m{q, 3};
-  for (int k = 0; k < 40; ++k) {
-    m.step(0.5);
-    r.feed(m.q);
-  }
+  move(r, m, 0.5, 40);
   ASSERT_EQ(r.ctrl.state(), State::kHolding);
   ASSERT_EQ(r.ctrl.status().fault_history, 0u);
   r.feed(m.q);  // the first repeated reading: a plausible stop
@@ -488,16 +493,10 @@ TEST(Safety, ADeadStopByTheBrakesAfterADisableIsNoStuckEncoder) {
   Rig r(Method::kGravity);
   const JointVec<double> q = loaded_hold(r);
   Motion m{q, 3};
-  for (int k = 0; k < 40; ++k) {
-    m.step(0.5);
-    r.feed(m.q);
-  }
+  move(r, m, 0.5, 40);
   ASSERT_EQ(r.ctrl.state(), State::kHolding);
   ASSERT_EQ(r.ctrl.disable(), Refusal::kNone);
-  for (int k = 0; k < 5; ++k) {
-    m.step(0.5);
-    r.feed(m.q);
-  }
+  move(r, m, 0.5, 5);
   for (int k = 0; k < 50; ++k)
     r.feed(m.q);  // the brakes hold it
   EXPECT_EQ(r.ctrl.state(), State::kDisabled);
@@ -508,10 +507,7 @@ TEST(Safety, ADeadStopByTheBrakesAfterADisableIsNoStuckEncoder) {
   EXPECT_EQ(r.ctrl.state(), State::kHolding);
   EXPECT_EQ(r.ctrl.status().fault_history, 0u);
   // And the check is armed again under torque: J4 moves, its counter stops dead.
-  for (int k = 0; k < 40; ++k) {
-    m.step(0.5);
-    r.feed(m.q);
-  }
+  move(r, m, 0.5, 40);
   ASSERT_EQ(r.ctrl.status().fault_history, 0u);
   r.feed(m.q);
   r.feed(m.q);
