@@ -10,7 +10,6 @@
 //                    [--max-s T] [--report FILE]
 #include <poll.h>
 #include <signal.h>
-#include <time.h>
 
 #include <cerrno>
 #include <cmath>
@@ -23,6 +22,7 @@
 
 #include "ffdrive/can/protocol.hpp"
 #include "ffdrive/hal/socketcan.hpp"
+#include "ffdrive/sim/can_lockstep.hpp"
 #include "ffdrive/sim/cli.hpp"
 
 namespace {
@@ -35,9 +35,7 @@ namespace cli = ffdrive::sim::cli;
 volatile sig_atomic_t g_stop = 0;
 
 double now_s() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+  return 1e-9 * static_cast<double>(ffdrive::sim::monotonic_ns());
 }
 
 struct Options {

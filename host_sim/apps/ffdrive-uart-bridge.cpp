@@ -9,7 +9,6 @@
 //   ffdrive-uart-bridge --serial unix:PATH|tcp:HOST:PORT|PATH --can IF [--max-s T]
 //                       [--report FILE]
 #include <signal.h>
-#include <time.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -18,6 +17,7 @@
 #include <string>
 
 #include "ffdrive/hal/socketcan.hpp"
+#include "ffdrive/sim/can_lockstep.hpp"
 #include "ffdrive/sim/cli.hpp"
 #include "ffdrive/sim/uart_bridge.hpp"
 
@@ -31,9 +31,7 @@ constexpr const char* kProgram = "ffdrive-uart-bridge";
 volatile sig_atomic_t g_stop = 0;
 
 double now_s() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+  return 1e-9 * static_cast<double>(ffdrive::sim::monotonic_ns());
 }
 
 struct Options {
