@@ -181,6 +181,47 @@ case "$HIL_SCENARIO" in
     wait $p; prc=$?
     [ $paused -eq 2 ] || rc=13
     ;;
+  image)
+    # The product image in the loop (docs/hil.md, "The image in the loop"): QEMU runs the
+    # firmware image ffdrive_fw (HIL_IMAGE) on HIL_QEMU_MACHINE with -icount shift=HIL_ICOUNT
+    # (virtual time from instructions: the tick times the image reads off SysTick model a core
+    # of 10^9 / 2^shift instructions per second); its UART0 is a Unix socket, which
+    # ffdrive-uart-bridge connects to vcan0; ffdrive-plant (Simbody) plays the drive and
+    # tests/hil/image_client.py is the client. QEMU waits for the bridge before the image
+    # boots, the bridge starts when the client listens, so the boot-up heartbeat is seen. The
+    # client's NMT stop ends the plant and the image (it prints its report and exits).
+    sock="$HIL_OUT/uart0.sock"
+    rm -f "$sock"
+    $dev "$plant" --can "$ifname" --out . > plant.out 2> plant.err &
+    p=$!
+    /usr/bin/python3 "$HIL_TESTS/image_client.py" "$ifname" > client.txt 2>&1 &
+    c=$!
+    timeout 600 qemu-system-arm -M "$HIL_QEMU_MACHINE" -nographic -monitor none \
+      -icount shift="$HIL_ICOUNT" -semihosting-config enable=on,target=native \
+      -chardev socket,id=uart0,path="$sock",server=on,wait=on -serial chardev:uart0 \
+      -kernel "$HIL_IMAGE" > fw.out 2>&1 &
+    q=$!
+    n=0
+    while [ $n -lt 300 ] && { [ ! -S "$sock" ] || ! grep -q "^client: listening" client.txt; }; do
+      sleep 0.1; n=$((n + 1))
+    done
+    "$HIL_BIN/ffdrive-uart-bridge" --serial "unix:$sock" --can "$ifname" \
+      --report bridge_report.txt > bridge.out 2> bridge.err &
+    b=$!
+    say "image $(basename "$HIL_IMAGE") on $HIL_QEMU_MACHINE, icount shift $HIL_ICOUNT; bridge up"
+    wait $c; crc=$?
+    wait $q; rc=$?
+    kill -TERM $b 2>/dev/null
+    wait $b; brc=$?
+    wait $p; prc=$?
+    say "client exit $crc, image exit $rc, bridge exit $brc"
+    [ $crc -eq 0 ] || rc=10
+    # The bridge ends with exit 1 when QEMU closes the stream, as it does once the image has
+    # exited: that is the run's normal end; any other exit of the bridge is a failure.
+    if [ $brc -ne 0 ] && ! { [ $brc -eq 1 ] && grep -q "was closed" bridge.err; }; then
+      [ $rc -ne 0 ] || rc=14
+    fi
+    ;;
   stuck|blocked)
     # Plant-side fault injection over vcan (docs/reliability.md), lockstep, the gate path with
     # complete: J1's motor encoder sticks from the plant's millisecond 700 (J1 at 6.9 rad/s

@@ -4,7 +4,9 @@
 #
 #   scripts/hil-run.sh SCENARIO OUT_DIR BIN_DIR
 #     SCENARIO  lockstep | realtime | client | ifdown | ident | errframes | pause | stuck |
-#               blocked
+#               blocked | image
+#     (image: HIL_IMAGE, the firmware image's ELF; HIL_QEMU_MACHINE, mps2-an386 or mps2-an385;
+#     HIL_ICOUNT, QEMU's -icount shift)
 #     BIN_DIR   folder holding ffdrive-fw and ffdrive-plant (and ffdrive-ident for ident)
 #   Environment: HIL_RT_PLANT=rigid|simbody (the real-time run's plant, default rigid: the
 #   Simbody plant needs ~0.5 ms of CPU per tick, too much inside UML on 2 shared cores),
@@ -21,7 +23,7 @@ scenario=${1:?usage: hil-run.sh SCENARIO OUT_DIR BIN_DIR}
 out=${2:?usage: hil-run.sh SCENARIO OUT_DIR BIN_DIR}
 bin=${3:?usage: hil-run.sh SCENARIO OUT_DIR BIN_DIR}
 here=$(cd "$(dirname "$0")" && pwd)
-case "$scenario" in lockstep|realtime|client|ifdown|ident|errframes|pause|stuck|blocked) ;; *) echo "hil-run: unknown scenario '$scenario'" >&2; exit 2 ;; esac
+case "$scenario" in lockstep|realtime|client|ifdown|ident|errframes|pause|stuck|blocked|image) ;; *) echo "hil-run: unknown scenario '$scenario'" >&2; exit 2 ;; esac
 mkdir -p "$out"
 out=$(cd "$out" && pwd)
 bin=$(cd "$bin" && pwd)
@@ -39,7 +41,14 @@ HIL_PLANT_ARGS="${HIL_PLANT_ARGS:-}"
 HIL_RT_PLANT="${HIL_RT_PLANT:-rigid}"
 HIL_FW_ARGS="${HIL_FW_ARGS:-}"
 HIL_AFTER_STOP_S=6
+HIL_IMAGE="${HIL_IMAGE:-}"
+HIL_QEMU_MACHINE="${HIL_QEMU_MACHINE:-mps2-an386}"
+HIL_ICOUNT="${HIL_ICOUNT:-3}"
 EOT
+if [ "$scenario" = image ] && [ ! -f "${HIL_IMAGE:-}" ]; then
+  echo "hil-run: no firmware image '${HIL_IMAGE:-}' (HIL_IMAGE): build the cross tree (make test builds every tree)" >&2
+  exit 2
+fi
 
 # A kernel with vcan: run here (needs root for ip link).
 if [ "$(id -u)" = 0 ] && ip link add dev hilprobe0 type vcan 2>/dev/null; then

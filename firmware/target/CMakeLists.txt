@@ -110,3 +110,38 @@ target_compile_definitions(ffdrive_replay_selfcheck PRIVATE FFDRIVE_REPLAY_INJEC
 target_compile_options(ffdrive_replay_selfcheck PRIVATE -fno-threadsafe-statics)
 set_tests_properties(${FFDRIVE_TEST_PREFIX}ffdrive_replay_selfcheck.qemu PROPERTIES
                      PASS_REGULAR_EXPRESSION "first mismatching tick: 3000\n.*FAIL")
+
+# ---- The product image -----------------------------------------------------------------------
+# ffdrive_fw: the firmware on the board's UART CAN port, the tick in SysTick, client commands,
+# the gate path planned at build time (path_gen, host compiler, the host firmware's planner) and
+# compiled in. It needs a drive and a client on the other side of the UART: its test is the hil
+# scenario `image` of the host tree (tests/hil/), it has no run of its own here.
+set(FFDRIVE_PATH_GEN_SRCS ${CMAKE_CURRENT_SOURCE_DIR}/path_gen.cpp
+    ${PROJECT_SOURCE_DIR}/host_sim/src/planner.cpp ${PROJECT_SOURCE_DIR}/host_sim/src/teach_points.cpp)
+set(FFDRIVE_PATH_GEN ${CMAKE_CURRENT_BINARY_DIR}/path_gen)
+set(FFDRIVE_PATH_DIR ${CMAKE_CURRENT_BINARY_DIR}/gate_path)
+add_custom_command(
+  OUTPUT ${FFDRIVE_PATH_GEN}
+  COMMAND ${FFDRIVE_HOST_CXX} -std=c++20 -O2 -DEIGEN_MAX_STATIC_ALIGN_BYTES=0 -DEIGEN_DONT_VECTORIZE
+          "-DFFDRIVE_SOURCE_DIR=\"${PROJECT_SOURCE_DIR}\"" -I${PROJECT_SOURCE_DIR}/firmware/include
+          -I${PROJECT_SOURCE_DIR}/host_sim/include -isystem ${FFDRIVE_EIGEN_DIR}
+          ${FFDRIVE_PATH_GEN_SRCS} -o ${FFDRIVE_PATH_GEN}
+  DEPENDS ${FFDRIVE_PATH_GEN_SRCS} ${FFDRIVE_CORE_HEADERS}
+          ${PROJECT_SOURCE_DIR}/host_sim/include/ffdrive/sim/planner.hpp
+          ${PROJECT_SOURCE_DIR}/host_sim/include/ffdrive/sim/teach_points.hpp
+  COMMENT "Gate path: building the planner with the host compiler"
+  VERBATIM)
+add_custom_command(
+  OUTPUT ${FFDRIVE_PATH_DIR}/gate_path.hpp
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${FFDRIVE_PATH_DIR}
+  COMMAND ${FFDRIVE_PATH_GEN} ${FFDRIVE_PATH_DIR}/gate_path.hpp
+  DEPENDS ${FFDRIVE_PATH_GEN} ${PROJECT_SOURCE_DIR}/host_sim/data/gate_points.csv
+  COMMENT "Gate path: planning it for the product image"
+  VERBATIM)
+ffdrive_add_image(ffdrive_fw SOURCES fw_main.cpp ${FFDRIVE_PATH_DIR}/gate_path.hpp NO_RUN)
+target_include_directories(ffdrive_fw PRIVATE ${FFDRIVE_PATH_DIR})
+target_link_libraries(ffdrive_fw PRIVATE ffdrive_node_core)
+target_compile_definitions(ffdrive_fw PRIVATE FFDRIVE_FW_LOCKSTEP
+                           $<$<STREQUAL:${FFDRIVE_SCALAR_VARIANT},fixed>:FFDRIVE_VARIANT_FIXED>)
+# Stack frames per function (.su beside the object) for the stack bound in docs/target.md.
+target_compile_options(ffdrive_fw PRIVATE -fstack-usage -fno-threadsafe-statics)

@@ -29,6 +29,7 @@
 #include "ffdrive/sim/can_setup.hpp"
 #include "ffdrive/sim/cli.hpp"
 #include "ffdrive/sim/experiment.hpp"
+#include "ffdrive/sim/ident_io.hpp"
 #include "ffdrive/sim/metrics.hpp"
 #include "ffdrive/sim/progress.hpp"
 
@@ -60,6 +61,9 @@ struct Options {
   bool use_float = true;
   double duration_s = 0.0, settle_s = 0.3, after_stop_s = 2.5;
   double payload_kg = 3.0;  // the controller's load data at boot (--inproc: the plant's too)
+  bool payload_given = false;
+  std::string params_file;  // identified parameters (.ffp): the controller's arm and payload
+  params::ParamSet params;
   std::uint64_t feedback_timeout = 0, deadline_us = 800, seed = 1;
   std::string out = ".";
 };
@@ -120,6 +124,12 @@ void add_options(CLI::App& app, Options& o) {
                 "with the set-payload command); --inproc: the plant carries it too, over CAN the "
                 "drive has its own (ffdrive-plant --payload-kg)",
                 "KG");
+  app.add_option("--params", o.params_file,
+                 "identified parameters (ffdrive-ident's .ffp, format 2): the controller's arm "
+                 "and, unless --payload-kg is given, its payload (load data); a refused file "
+                 "stops the run")
+      ->type_name("FILE")
+      ->default_str("the description's CAD parameters");
   cli::add_whole(app, "--seed", o.seed, 0, 4'000'000'000ull, "--inproc: the plant's seed");
   app.add_option("--out", o.out,
                  "results: fw_rows.txt, fw_ticks.txt, fw_report.txt, fw_log.txt (one line per "
@@ -150,6 +160,17 @@ int check_options(const CLI::App& app, Options& o) {
     return cli::usage_error(app, "--inproc runs in lockstep only");
   o.use_float = o.scalar == "float";
   sim::parse_method(o.method_name, o.method);
+  o.payload_given = app.count("--payload-kg") > 0;
+  if (!o.params_file.empty()) {
+    // A refused file stops the run: the CAD parameters would silently stand in otherwise.
+    std::string err;
+    if (!sim::load_param_file(o.params_file, params::identity_of(robot::nominal()), o.params, &err))
+      return cli::fail(kProgram, "--params: " + err);
+    if (o.params.payload_lumped)
+      return cli::fail(kProgram, "--params: " + o.params_file +
+                                     " has its payload lumped into the arm (format 1): give a "
+                                     "format-2 file with load data");
+  }
   return -1;
 }
 
@@ -407,6 +428,12 @@ struct Run {
       return fail(err);
     std::printf("inproc_ok=%d\ncompleted=%d\nticks=%zu\nmessage=%s\nrejected=%u\n", r.ok ? 1 : 0,
                 r.completed ? 1 : 0, r.log.size(), r.message.c_str(), r.session.rejects.total);
+    // The wire carries motor-side torque (docs/protocol.md): a reader of a capture needs N.
+    const robot::Description& d = robot::nominal();
+    std::printf("gear_ratio=");
+    for (std::size_t j = 0; j < kNumJoints; ++j)
+      std::printf(j == 0 ? "%.17g" : ",%.17g", d.drives[j].gear_ratio);
+    std::printf("\n");
     return r.ok ? 0 : 1;
   }
 };
@@ -421,6 +448,12 @@ int run_main(const Options& o, std::vector<JointVec<double>> q_points) {
   run.sc.after_stop_s = o.after_stop_s;
   run.sc.feedback_timeout_ticks = static_cast<std::uint32_t>(o.feedback_timeout);
   run.sc.payload = sim::payload_from_mass(o.payload_kg);
+  if (!o.params_file.empty()) {
+    run.sc.use_arm_params = true;
+    run.sc.arm_params = o.params.arm_params();
+    if (!o.payload_given)
+      run.sc.payload = o.params.payload;
+  }
   run.sc.max_ticks =
       o.duration_s > 0.0 ? static_cast<std::uint32_t>(o.duration_s / kTick_s + 0.5) : 0u;
   return o.inproc ? run.inproc() : run.over_socketcan();

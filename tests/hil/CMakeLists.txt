@@ -18,6 +18,32 @@ foreach(scenario lockstep client realtime ifdown ident errframes pause stuck blo
                                           RESOURCE_LOCK ffdrive_hil_uml)
 endforeach()
 
+# The product image in the loop (docs/hil.md, "The image in the loop"): the cross trees'
+# ffdrive_fw under QEMU inside UML, its UART bridged to vcan0, ffdrive-plant the drive,
+# image_client.py the client. The images come from the m4f and m3 trees (make test builds every
+# tree before it runs the tests); a missing image fails the test. -icount shift 3 models 125 M
+# instructions/s (below an M4F at 168 MHz), shift 4 62.5 M/s (below an M3 at 72 MHz).
+# The host float controller on an image run's own inputs (check_hil.py compares the torques).
+add_executable(image_replay image_replay.cpp)
+target_link_libraries(image_replay PRIVATE ffdrive_cli)
+ffdrive_strict_warnings(image_replay)
+set(FFDRIVE_IMAGE_DIR ${PROJECT_SOURCE_DIR}/build CACHE PATH
+    "where the cross trees are (their ffdrive_fw images run in the hil image tests)")
+foreach(cfg "m4f;mps2-an386;3" "m3;mps2-an385;4")
+  list(GET cfg 0 variant)
+  list(GET cfg 1 machine)
+  list(GET cfg 2 shift)
+  set(name ${FFDRIVE_TEST_PREFIX}hil.image_${variant})
+  add_test(NAME ${name}
+           COMMAND env HIL_IMAGE=${FFDRIVE_IMAGE_DIR}/${variant}/firmware/target/ffdrive_fw.elf
+                   IMAGE_REPLAY=$<TARGET_FILE:image_replay>
+                   HIL_QEMU_MACHINE=${machine} HIL_ICOUNT=${shift}
+                   sh ${CMAKE_CURRENT_SOURCE_DIR}/hil_test.sh image $<TARGET_FILE_DIR:ffdrive-fw>
+                   ${CMAKE_CURRENT_BINARY_DIR}/image_${variant})
+  set_tests_properties(${name} PROPERTIES LABELS hil TIMEOUT 900 SKIP_RETURN_CODE 77
+                                          RESOURCE_LOCK ffdrive_hil_uml)
+endforeach()
+
 # Fault injection over vcan (docs/reliability.md): the real-time scenario with ffdrive-canfault
 # between the firmware (vcan0) and the plant (vcan1), faults on the plant's frames. One test per
 # setting, a sweep over loss, bursts, delay, duplicates and reordering:

@@ -32,6 +32,15 @@ stuck     lockstep gate run, the plant's J1 encoder stuck from millisecond 700 (
 blocked   lockstep gate run with link 2 blocked (Simbody): kFollowingError latched, the
           blocked link did not move, the other joints swung less than the 0.2 rad error bound
           and, settled, were held within 0.01 rad; commands within their limits.
+image     the product image ffdrive_fw under QEMU (-icount) in the loop: its UART carries the
+          frames to ffdrive-uart-bridge on vcan, ffdrive-plant (Simbody) is the drive and
+          image_client.py drives the gate path with complete (all PASS); the image's report
+          (semihosting) shows every tick with its feedback, no lockstep timeout, no fault, no
+          UART loss; the candump capture decodes to one SYNC, one feedback and one command per
+          tick, nothing refused; against the host float build's in-process run of the same
+          scenario (same parameters, enable and start ticks), the drive's torque per tick within
+          1e-4 of each joint's peak and the max joint errors within 1 %. Tick times at the
+          modelled clock are reported; on the M4F (mps2-an386) 0 overruns is asserted.
 realtime  10.5 s of 1 ms timer ticks, judged on what the code guarantees whatever the scheduler
           did (fw_ticks.txt, one line per tick): the run completes; the controller's count of
           ticks without fresh feedback equals the gaps the session saw; kWatchdog latches at
@@ -365,6 +374,201 @@ def check_plant_fault(ticks):
                   swing <= 0.2 and held <= 0.01, "swing %.4f, held within %.2e" % (swing, held))
 
 
+def hil_env(key):
+    with open(os.path.join(out, "hil.env")) as f:
+        for line in f:
+            if line.startswith(key + "="):
+                return line.rstrip("\n").split("=", 1)[1].strip('"')
+    raise KeyError(key + " not in hil.env")
+
+
+def image_report():
+    """The image's report: key=value lines after 'ffdrive_fw report' in QEMU's output."""
+    r, on = {}, False
+    with open(os.path.join(out, "fw.out")) as f:
+        for line in f:
+            line = line.rstrip("\n")
+            if line == "ffdrive_fw report":
+                on = True
+            elif on and "=" in line:
+                k, v = line.split("=", 1)
+                r[k] = v
+    return r
+
+
+def compiled_param_file(path):
+    """The parameter file compiled into the image, written back as a .ffp for the host run."""
+    import re
+    hdr = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "firmware",
+                       "include", "ffdrive", "params", "compiled_params.hpp")
+    with open(hdr) as f:
+        text = f.read()
+    body = text[text.index("kCompiledParamFile"):]
+    body = body[body.index("{") + 1:body.index("}")]
+    data = bytes(int(x, 16) for x in re.findall(r"0x([0-9A-Fa-f]{2})", body))
+    with open(path, "wb") as f:
+        f.write(data)
+    return len(data)
+
+
+def hexrows(path):
+    rows = []
+    with open(path) as f:
+        for line in f:
+            if not line.startswith("#"):
+                rows.append(line.split())
+    return rows
+
+
+def check_image():
+    machine = hil_env("HIL_QEMU_MACHINE")
+    icount = int(hil_env("HIL_ICOUNT"))
+    with open(os.path.join(out, "client.txt")) as f:
+        client = f.read()
+    print(client.strip())
+    check("client: every check passed", "FAIL" not in client and client.count("PASS") >= 8)
+    with open(os.path.join(out, "fw.out")) as f:
+        fw_out = f.read()
+    check("image printed PASS", "\nPASS\n" in fw_out, fw_out[-300:])
+    r = image_report()
+    plant = report("plant_report.txt")
+    ticks = int(r["ticks"])
+    print("image: " + ", ".join("%s=%s" % kv for kv in r.items()))
+    check("image: no fault, ends holding", r["faults"] == "0" and r["final_state"] == "2",
+          "faults %s state %s" % (r["faults"], r["final_state"]))
+    check("image: every tick had the feedback of its SYNC (lockstep)",
+          r["feedback_on_time"] == r["ticks"] and r["feedback_late"] == "0" and
+          r["lockstep_timeouts"] == "0", "%s of %d" % (r["feedback_on_time"], ticks))
+    check("image: UART and framing lost nothing", r["uart_rx_overruns"] == "0" and
+          r["uart_rx_lost"] == "0" and r["serial_dropped"] == "0" and
+          r["serial_tx_full"] == "0" and r["send_failures"] == "0")
+    check("image: nothing refused (frames, commands)",
+          r["rejected"] == "0" and r["commands_refused"] == "0", r["rejected"])
+    # The client's NMT stop ends the plant; the image's last tick may still run (its feedback
+    # came before the stop) and send a command nobody applies: that one.
+    check("plant applied every command (the last may come after its NMT stop)",
+          int(plant["commands"]) in (ticks - 1, ticks) and plant["held_ticks"] == "0",
+          "%s commands, %d ticks" % (plant["commands"], ticks))
+    # Virtual time: SysTick counts at systick_hz of virtual time, 2^shift ns per instruction.
+    hz = int(r["systick_hz"])
+    ns_per_count = 1e9 / hz
+    ips = 1e9 / (1 << icount)
+    mean_us = int(r["tick_counts_mean"]) * ns_per_count * 1e-3
+    max_us = int(r["tick_counts_max"]) * ns_per_count * 1e-3
+    print("timing: -icount shift=%d models %.1f M instructions/s; tick mean %.1f us (%d "
+          "instructions), max %.1f us (%d instructions) of a %d us period; overruns %s" % (
+              icount, ips * 1e-6, mean_us, mean_us * 1e-6 * ips, max_us, max_us * 1e-6 * ips,
+              int(r["period_counts"]) * ns_per_count * 1e-3, r["overruns"]))
+    if machine == "mps2-an386":
+        check("M4F image at its modelled clock: 0 overruns", r["overruns"] == "0", r["overruns"])
+
+    lines = decode()
+    syncs = count(lines, " SYNC counter=")
+    check("one SYNC per tick in the candump log", syncs in (ticks, ticks + 1), syncs)
+    check("one drive feedback per tick", count(lines, " drive feedback ") in (ticks, ticks + 1))
+    check("one drive command per tick", count(lines, " drive command ") == ticks)
+    check("nothing refused in the log", count(lines, "REFUSED") == 0, count(lines, "REFUSED"))
+
+    # The host float build's run of the same scenario: in process, the compiled-in parameters,
+    # the image's settle between enable and start; aligned at the enable tick.
+    e_i, s_i = int(r["enable_tick"]), int(r["start_tick"])
+    inproc = os.path.join(out, "inproc")
+    os.makedirs(inproc, exist_ok=True)
+    ffp = os.path.join(out, "compiled_params.ffp")
+    compiled_param_file(ffp)
+    settle = s_i - e_i
+    for attempt in range(2):
+        p = subprocess.run([fw, "--inproc", "--method", "complete", "--seed", "1", "--quiet",
+                            "--params", ffp, "--settle-s", "%.3f" % (settle * 1e-3),
+                            "--after-stop-s", "0.4", "--out", inproc],
+                           capture_output=True, text=True)
+        check("host float run in process (attempt %d)" % (attempt + 1), p.returncode == 0,
+              (p.stdout + p.stderr)[-400:])
+        fwr = hexrows(os.path.join(inproc, "fw_rows.txt"))
+        states = [int(t[0]) for t in fwr]
+        e_h = next(k for k, st in enumerate(states) if st in (2, 3))
+        s_h = next(k for k, st in enumerate(states) if st == 3)
+        if s_h - e_h == s_i - e_i:
+            break
+        settle += (s_i - e_i) - (s_h - e_h)
+    check("same enable-to-start ticks as the image", s_h - e_h == s_i - e_i,
+          "host %d, image %d" % (s_h - e_h, s_i - e_i))
+    # The image's commands from the capture (motor side, 1 uN*m on the wire: target + offset
+    # is the command) and the feedback it got, one per tick in SYNC order.
+    cmds, feedback = [], []
+    for l in lines:
+        if " drive command " in l or " drive feedback " in l:
+            f = dict(t.split("=", 1) for t in l.split() if "=" in t)
+            if " drive command " in l:
+                cmds.append([(int(round(float(a) * 1e3)) + int(round(float(b) * 1e3))) * 1e-6
+                             for a, b in zip(f["target_mNm"].split(","),
+                                             f["offset_mNm"].split(","))])
+            else:
+                feedback.append("%d %s" % (int(f["statusword"], 16), f["pos"].replace(",", " ")))
+    # The host float controller on the image's own readings: the same torques, to float
+    # rounding (FMA contraction and sinf differ between the builds) and the wire's 1 uN*m.
+    fb_file = os.path.join(out, "image_feedback.txt")
+    with open(fb_file, "w") as f:
+        f.write("\n".join(feedback[:ticks]) + "\n")
+    rp_file = os.path.join(out, "replay_torques.txt")
+    run_tool([os.environ.get("IMAGE_REPLAY", "image_replay"), "--params", ffp, "--feedback",
+              fb_file, "--enable-tick", str(e_i), "--start-tick", str(s_i), "--out", rp_file],
+             "host float controller replayed on the image's feedback")
+    rp = hexrows(rp_file)
+    check("replay: one tick per image tick, same states",
+          len(rp) == ticks and int(rp[s_i][0]) == 3 and int(rp[-1][0]) == 2, len(rp))
+    worst = []
+    for j in range(6):
+        peak = max(abs(float.fromhex(t[1 + j])) for t in rp)
+        d = max(abs(cmds[k][j] - float.fromhex(rp[k][1 + j])) for k in range(len(rp)))
+        worst.append((d, peak))
+    rel = max(d / p for d, p in worst)
+    detail = " ".join("%.2e" % (d / p) for d, p in worst)
+    if machine == "mps2-an386":
+        check("M4F: commanded torque per tick within 1e-4 of each joint's peak of the host "
+              "float controller on the same readings", rel <= 1e-4, detail)
+    else:
+        print("info: M3 fixed point against the host float controller on the same readings: "
+              "torque per tick within %s of each joint's peak (by joint)" % detail)
+    # Closed loop: the host float run's own commands, reported (the two arms differ by an
+    # encoder count at times, which the D term turns into up to ~1e-2 N*m).
+    tau_h = lambda k, j: float.fromhex(fwr[k][56 + j])
+    n = min(len(cmds) - e_i, len(fwr) - e_h)
+    check("the image's run covers the host run's path and hold", n >= len(fwr) - e_h - 1,
+          "%d of %d ticks" % (n, len(fwr) - e_h))
+    gear = [float(x) for x in dict(l.split("=", 1) for l in p.stdout.splitlines()
+                                   if "=" in l)["gear_ratio"].split(",")]
+    loop = []
+    for j in range(6):
+        peak = max(abs(tau_h(k + e_h, j)) for k in range(n))
+        loop.append(max(abs(cmds[k + e_i][j] * gear[j] - tau_h(k + e_h, j))
+                        for k in range(n)) / peak)
+    print("info: closed loop, image vs host float run: commanded torque within %s of each "
+          "joint's peak" % " ".join("%.2e" % w for w in loop))
+    pi = hexrows(os.path.join(out, "plant_rows.txt"))
+    ph = hexrows(os.path.join(inproc, "plant_rows.txt"))
+    n = min(n, len(pi) - e_i, len(ph) - e_h)
+    qt = lambda row, j: float.fromhex(row[2 + j])  # plant rows: mask, time, q_link_true x6, ...
+    # Max joint errors while tracking and after: the controller's reference (host rows) minus
+    # the arm's link angle, per joint.
+    qref = lambda k, j: float.fromhex(fwr[k][2 + j])
+    err_i, err_h = [], []
+    for j in range(6):
+        err_h.append(max(abs(qref(k + e_h, j) - qt(ph[k + e_h], j))
+                         for k in range(s_h - e_h, n)))
+        err_i.append(max(abs(qref(k + e_h, j) - qt(pi[k + e_i], j))
+                         for k in range(s_h - e_h, n)))
+    rel = [abs(a - b) / b for a, b in zip(err_i, err_h)]
+    check("max joint errors within 1 % of the host float run's", max(rel) <= 0.01,
+          "image %s host %s (rad)" % (" ".join("%.3e" % e for e in err_i),
+                                      " ".join("%.3e" % e for e in err_h)))
+
+
+if scenario == "image":
+    check_image()
+    print("%d failed" % len(failures))
+    sys.exit(1 if failures else 0)
+
 if scenario == "ident":
     check_ident()
     print("%d failed" % len(failures))
@@ -400,13 +604,6 @@ check("torque commands finite and within limits",
 # tests/hil/errframes_inject.sh: what it sends, by class (SocketCanStats counters), and what
 # the nodes must make of it. The hold after the path: HIL_AFTER_STOP_S, written by
 # scripts/hil-run.sh into OUT_DIR/hil.env for the run inside UML (one value for both sides).
-def hil_env(key):
-    with open(os.path.join(out, "hil.env")) as f:
-        for line in f:
-            if line.startswith(key + "="):
-                return line.rstrip("\n").split("=", 1)[1].strip('"')
-    raise KeyError(key + " not in hil.env")
-
 
 AFTER_STOP_S = hil_env("HIL_AFTER_STOP_S") if scenario in ("errframes", "pause") else ""
 INJECTED_BY_CLASS = {"controller": 4, "protocol": 3, "bus_off": 1, "restarted": 1}

@@ -302,6 +302,42 @@ TEST(Node, FeederPushesAsTheQueueTakesAndRefusesAnUnrepresentablePoint) {
   EXPECT_FALSE(f.feeding());
 }
 
+// A path stored in Q3.28 (the product image's table in flash) is pushed as it is, and gives the
+// very points the radian path gives through rad_to_q28.
+TEST(Node, FeederPushesAQ28TableAsTheRadianPathConverts) {
+  std::vector<JointVec<double>> rad(5, pose());
+  for (std::size_t i = 0; i < rad.size(); ++i)
+    rad[i](1) += 0.01 * static_cast<double>(i);
+  std::int32_t table[5][kNumJoints];
+  for (std::size_t i = 0; i < rad.size(); ++i) {
+    traj::JointVecQ28 v = traj::JointVecQ28::Zero();
+    std::size_t bad = 0;
+    ASSERT_EQ(traj::rad_to_q28(rad[i], v, &bad), traj::AngleStatus::kOk);
+    for (std::size_t j = 0; j < kNumJoints; ++j)
+      table[i][j] = v(static_cast<Eigen::Index>(j));
+  }
+  node::QueueFeeder from_rad(rad.data(), rad.size()), from_q28;
+  from_q28.set_points_q28(table, 5);
+  EXPECT_EQ(from_q28.count(), 5u);
+  traj::SpscRing<traj::QueuedPoint, 8> qa, qb;
+  from_rad.begin();
+  from_q28.begin();
+  ASSERT_TRUE(from_rad.feed(qa));
+  ASSERT_TRUE(from_q28.feed(qb));
+  ASSERT_EQ(qb.size(), 5u);
+  traj::QueuedPoint a, b;
+  for (int i = 0; i < 5; ++i) {
+    ASSERT_EQ(qa.pop(a), traj::RingStatus::kOk);
+    ASSERT_EQ(qb.pop(b), traj::RingStatus::kOk);
+    EXPECT_EQ(a.q_q28, b.q_q28) << "point " << i;
+    EXPECT_EQ(a.last, b.last);
+  }
+  EXPECT_TRUE(b.last);
+  from_q28.set_points(nullptr, 3);  // back to radians, none: nothing to feed
+  from_q28.begin();
+  EXPECT_FALSE(from_q28.feeding());
+}
+
 // The CiA 402 statusword of each state (docs/protocol.md), and its warning bits.
 static_assert(node::firmware_statusword(State::kBoot, false, false, true) ==
               (can::sw::kRemote | can::sw::kSwitchOnDisabled));
