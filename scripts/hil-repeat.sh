@@ -23,5 +23,11 @@ for ((r = 1; r <= n; r++)); do
       "$(get feedback_on_time)" "$(get feedback_late)" "$(get deadline_misses)" \
       "$(get max_late_run)" "${wd:-none}"
   done
+  for s in image_m4f image_m3; do
+    fo=$hil/$s/fw.out
+    [ -f "$fo" ] || continue
+    get() { sed -n "s/^$1=//p" "$fo"; }
+    echo "$r $s: ticks $(get ticks), tick mean $(get tick_counts_mean) max $(get tick_counts_max) SysTick counts, overruns $(get overruns)"
+  done
   echo "run $r: all hil tests passed in $(( $(date +%s) - start )) s"
 done
