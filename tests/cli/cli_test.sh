@@ -27,7 +27,7 @@ one_line() { tr '\n' ' ' < "$1" | cut -c1-400; }
 # Every option of each program (and command); --help must list each.
 sim_opts="--method --points --path --payload-kg --controller-payload-kg --seed --scalar --speed-scale --out --params --quiet --help --version"
 plant_opts="--can --points --path --seed --payload-kg --rigid --excitation --torque-actual --stuck-encoder --block-joint --command-timeout --idle-timeout-s --out --help --version"
-fw_opts="--can --inproc --merge --decode --bus-load --mode --method --points --path --scalar --commands --no-auto-enable --duration-s --settle-s --after-stop-s --feedback-timeout --deadline-us --payload-kg --seed --out --quiet --help --version"
+fw_opts="--can --inproc --merge --decode --bus-load --mode --method --points --path --scalar --commands --no-auto-enable --duration-s --settle-s --after-stop-s --feedback-timeout --deadline-us --payload-kg --params --seed --out --quiet --help --version"
 canfault_opts="--a --b --loss --burst-every --burst-len --delay-ms --delay-p --dup --reorder --seed --max-s --report --help --version"
 uart_bridge_opts="--serial --can --max-s --report --help --version"
 ident_opts="excite run identify validate header all --help --version"
@@ -199,6 +199,10 @@ inputs_first)
   not_written "ffdrive-ident validate, an implausible --params" "$work/o10" ffdrive-ident validate --params "$implausible" --out "$work/o10"
   grep -qF "$msg" "$err"
   check "ffdrive-ident validate, an implausible --params: the loader's message" $? "$(one_line "$err")"
+  not_written "ffdrive-fw --inproc, a corrupt --params" "$work/o21" ffdrive-fw --inproc --params "$bad_params" --out "$work/o21" --quiet
+  not_written "ffdrive-fw --inproc, an implausible --params" "$work/o22" ffdrive-fw --inproc --params "$implausible" --out "$work/o22" --quiet
+  grep -qF "$msg" "$err"
+  check "ffdrive-fw --inproc, an implausible --params: the loader's message" $? "$(one_line "$err")"
   not_written "ffdrive-ident header, an implausible --params" "$work/o11" ffdrive-ident header --params "$implausible" --out "$work/o11"
   not_written "ffdrive-ident identify, a missing --data" "$work/o5" ffdrive-ident identify --data "$work/none.csv" --out "$work/o5"
   not_written "ffdrive-plant, a malformed --points" "$work/o6" ffdrive-plant --can ffdrive-none0 --points "$work/bad.csv" --out "$work/o6"
