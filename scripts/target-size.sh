@@ -1,15 +1,20 @@
 #!/usr/bin/env bash
-# Flash, RAM and stack of the replay images (the numbers in docs/target.md):
-#   - arm-none-eabi-size per image, the golden tables' share of flash, the controller object;
-#   - the ISR chain's static frames from -fstack-usage (replay_main.cpp.su);
-#   - the measured stack high-water mark (the image paints its stack, run under QEMU).
+# Flash, RAM and stack of the replay images and of the product image ffdrive_fw (the numbers in
+# docs/target.md):
+#   - arm-none-eabi-size per image, the golden tables' (the gate path's) share of flash, the
+#     controller (the firmware) object;
+#   - the static frames from -fstack-usage (replay_main.cpp.su, fw_main.cpp.su);
+#   - the measured stack high-water mark: the replay image paints its stack and runs here under
+#     QEMU; ffdrive_fw needs a drive, so its figure is read from the last hil image run's report
+#     (build/host/tests/hil/image_<variant>/fw.out), when there is one.
 # Usage: scripts/target-size.sh [M4F_BUILD_DIR [M3_BUILD_DIR]]
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 m4f=${1:-$root/build/m4f}
 m3=${2:-$root/build/m3}
-for v in "M4F float:mps2-an386:$m4f" "M3 fixed:mps2-an385:$m3"; do
-  IFS=: read -r name machine dir <<<"$v"
+hil=${3:-$root/build/host/tests/hil}
+for v in "M4F float:mps2-an386:$m4f:m4f" "M3 fixed:mps2-an385:$m3:m3"; do
+  IFS=: read -r name machine dir variant <<<"$v"
   img=$dir/firmware/target/ffdrive_replay.elf
   su=$dir/firmware/target/CMakeFiles/ffdrive_replay.dir/replay_main.cpp.su
   [ -f "$img" ] || { echo "target-size: $img missing" >&2; exit 1; }
@@ -31,4 +36,23 @@ for v in "M4F float:mps2-an386:$m4f" "M3 fixed:mps2-an385:$m3"; do
     grep -E "ISR_SysTick|replay::step|compute_feedforward|inverse_dynamics_terms|gravity\(|ReferenceStage<S>::next|DiffWindow<S>::emit|update_reference|read_encoders|compute_feedback|write_output" |
     awk -F'\t' '{printf "  %6d B  %s\n", $2, substr($1, 1, 100)}'
   "$root/scripts/run-qemu.sh" "$machine" "$img" -icount shift=0,sleep=off | grep -E "stack used"
+  fw=$dir/firmware/target/ffdrive_fw.elf
+  fwsu=$dir/firmware/target/CMakeFiles/ffdrive_fw.dir/fw_main.cpp.su
+  [ -f "$fw" ] || { echo "target-size: $fw missing" >&2; exit 1; }
+  read -r text data bss _ < <(arm-none-eabi-size "$fw" | awk 'NR == 2 {print $1, $2, $3}')
+  path=$(arm-none-eabi-nm -S "$fw" | awk '$4 ~ /kGatePathQ28/ {print strtonum("0x" $2)}')
+  firmware=$(arm-none-eabi-nm -S "$fw" | awk '$4 ~ /g_fw_storage/ {print strtonum("0x" $2)}')
+  echo "ffdrive_fw: text $text B (gate path ${path:-0} B), data $data B," \
+    "statics $((bss - reserve)) B (firmware ${firmware:-?} B), stack reserve $reserve B"
+  echo "static frames (-fstack-usage), largest of fw_main.cpp's translation unit:"
+  sed -E 's/^.*\.(hpp|cpp):[0-9]+:[0-9]+://' "$fwsu" | sort -t$'\t' -k2 -n -r | head -n 8 |
+    awk -F'\t' '{printf "  %6d B  %s\n", $2, substr($1, 1, 100)}'
+  sed -E 's/^.*\.(hpp|cpp):[0-9]+:[0-9]+://' "$fwsu" |
+    grep -E "ISR_SysTick|finish_tick|send_command|Controller<S>::tick|compute_feedforward|ReferenceStage<S>::next" |
+    awk -F'\t' '{printf "  %6d B  %s\n", $2, substr($1, 1, 100)}'
+  if [ -f "$hil/image_$variant/fw.out" ]; then
+    echo "ffdrive_fw stack used (hil image run): $(sed -n 's/^stack_used_bytes=//p' "$hil/image_$variant/fw.out") B"
+  else
+    echo "ffdrive_fw stack used: no hil image run in $hil/image_$variant"
+  fi
 done

@@ -145,3 +145,14 @@ target_compile_definitions(ffdrive_fw PRIVATE FFDRIVE_FW_LOCKSTEP
                            $<$<STREQUAL:${FFDRIVE_SCALAR_VARIANT},fixed>:FFDRIVE_VARIANT_FIXED>)
 # Stack frames per function (.su beside the object) for the stack bound in docs/target.md.
 target_compile_options(ffdrive_fw PRIVATE -fstack-usage -fno-threadsafe-statics)
+
+# The boot check is tested: the same image with one bit of its parameter file flipped must
+# refuse to boot (no controller, nothing on the bus) and say why.
+ffdrive_add_image(ffdrive_fw_badparams SOURCES fw_main.cpp ${FFDRIVE_PATH_DIR}/gate_path.hpp)
+target_include_directories(ffdrive_fw_badparams PRIVATE ${FFDRIVE_PATH_DIR})
+target_link_libraries(ffdrive_fw_badparams PRIVATE ffdrive_node_core)
+target_compile_definitions(ffdrive_fw_badparams PRIVATE FFDRIVE_FW_LOCKSTEP FFDRIVE_FW_CORRUPT_PARAMS
+                           $<$<STREQUAL:${FFDRIVE_SCALAR_VARIANT},fixed>:FFDRIVE_VARIANT_FIXED>)
+target_compile_options(ffdrive_fw_badparams PRIVATE -fno-threadsafe-statics)
+set_tests_properties(${FFDRIVE_TEST_PREFIX}ffdrive_fw_badparams.qemu PROPERTIES
+                     PASS_REGULAR_EXPRESSION "compiled parameters: parameter file corrupt[^\n]*\nDH structure: ok\nboot refused: no controller, no torque\nFAIL")

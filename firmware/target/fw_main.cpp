@@ -22,10 +22,12 @@
 // without it and the feedback watchdog judges, as on a real bus). The run is then the same tick
 // for tick whatever the host's speed. Without it the tick runs every period on whatever came.
 //
-// Time in the tick: SysTick counts down one period; a tick's duration is the counts from the
-// interrupt's entry to its end (across a reload when COUNTFLAG says the counter wrapped), an
-// overrun when that is a period or more. Under QEMU's -icount the counts are virtual time, i.e.
-// instructions at the modelled rate (docs/hil.md, "The image in the loop").
+// Time in the tick: a tick's duration is read off CMSDK timer 0, free-running at the 25 MHz
+// peripheral clock like SysTick (mps2.hpp), from the interrupt's entry to its end; an overrun is
+// a tick of a SysTick period or more. (SysTick alone cannot say it: its COUNTFLAG, cleared at
+// the entry, races a reload between the two reads, which once counted a 3 700-count tick as a
+// period longer.) Under QEMU's -icount the counts are virtual time, i.e. instructions at the
+// modelled rate (docs/hil.md, "The image in the loop").
 
 #include <cstdint>
 #include <new>
@@ -64,7 +66,6 @@ constexpr bool kLockstep = false;
 #endif
 // Periods a lockstep tick waits for its feedback before it runs without it (5 s at 1 ms).
 constexpr std::uint32_t kLockstepWaitPeriods = 5000;
-constexpr std::uint32_t kSysTickCsrCountFlag = 1u << 16;
 
 using Uart = target::CmsdkUart<2048, 2048>;
 Uart g_uart(target::kUart0Base, target::kUart0RxIrq, target::kUart0TxIrq,
@@ -152,9 +153,7 @@ void field(const char* key, std::uint32_t value) {
 
 // The 1 ms control interrupt.
 extern "C" void ISR_SysTick() {
-  // Reading CSR clears COUNTFLAG: set again at the end of the tick, the counter wrapped meanwhile.
-  const std::uint32_t csr_at_entry = target::reg(target::kSystCsr);
-  (void)csr_at_entry;
+  const std::uint32_t t_entry = target::free_timer_value();
   const std::uint32_t reload = target::reg(target::kSystRvr) + 1u;
   const std::uint32_t at_entry = reload - target::systick_value();
   if (g_fw == nullptr || g_run == Run::kStopped)
@@ -192,10 +191,9 @@ extern "C" void ISR_SysTick() {
     ++g_tick;
     n.begin_tick(g_tick);
   }
-  // The tick's duration from the interrupt's entry, and where in the period it entered.
-  const std::uint32_t at_end = reload - target::systick_value();
-  const bool wrapped = (target::reg(target::kSystCsr) & kSysTickCsrCountFlag) != 0u;
-  const std::uint32_t counts = wrapped ? at_end + reload - at_entry : at_end - at_entry;
+  // The tick's duration from the interrupt's entry (the free-running timer counts down), and
+  // where in the SysTick period it entered.
+  const std::uint32_t counts = t_entry - target::free_timer_value();
   g_stats.tick_counts_sum += counts;
   if (counts > g_stats.tick_counts_max)
     g_stats.tick_counts_max = counts;
@@ -213,6 +211,7 @@ extern "C" void ISR_Uart0Tx() {
 }
 
 int main() {
+  target::paint_stack();  // the report's stack figure: boot checks, setup and the ISR on top
   target::semihost_write("ffdrive_fw: ");
   target::semihost_write(kVariant);
   target::semihost_write(kLockstep ? ", lockstep\n" : "\n");
@@ -222,8 +221,18 @@ int main() {
   const robot::Description& desc = robot::nominal();
   params::ParamSet set;
   params::ParamDetail why;
-  const params::ParamError pe = params::parse_param_file(
-      params::kCompiledParamFile, params::kFileSize, params::identity_of(desc), set, &why);
+#if defined(FFDRIVE_FW_CORRUPT_PARAMS)
+  // The boot check's own test (ffdrive_fw_badparams): one bit of the first parameter flipped,
+  // as a flash error would; the image must refuse to boot.
+  static std::uint8_t file[params::kFileSize];
+  for (std::size_t i = 0; i < params::kFileSize; ++i)
+    file[i] = params::kCompiledParamFile[i];
+  file[params::kParamsOffset] ^= 0x01u;
+#else
+  const std::uint8_t* file = params::kCompiledParamFile;
+#endif
+  const params::ParamError pe =
+      params::parse_param_file(file, params::kFileSize, params::identity_of(desc), set, &why);
   char message[160];
   params::describe(why, message, sizeof message);
   target::semihost_write("compiled parameters: ");
@@ -258,6 +267,7 @@ int main() {
   fw.node().set_event_sink(&events);
 
   g_uart.start(115'200u);
+  target::free_timer_start();
   fw.node().boot();  // the boot-up heartbeat
   g_fw = &fw;
   target::systick_start(1000u);
@@ -313,6 +323,7 @@ int main() {
   field("serial_dropped",
         d.truncated + d.bad_length + d.bad_fd_length + d.bad_header + d.overlong + d.bad_check);
   field("serial_tx_full", port.stats().tx_full);
+  field("stack_used_bytes", target::stack_used_bytes());
   const bool ok = fw.controller().status().faults == 0u && r.wait_timeouts == 0u &&
                   st.send_failures == 0u && u.rx_overruns == 0u && g_uart.stream().rx_lost() == 0u;
   target::semihost_write(ok ? "PASS\n" : "FAIL\n");

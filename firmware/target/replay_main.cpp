@@ -159,23 +159,6 @@ void print(const char* label, std::uint32_t v) {
   target::semihost_write(line);
 }
 
-// Stack high-water mark: the stack is painted before the run, untouched words counted after.
-extern "C" std::uint32_t _stack_limit, _stack_top;
-constexpr std::uint32_t kPaint = 0xC0FFEE11u;
-void paint_stack() {
-  std::uint32_t* sp;
-  __asm volatile("mov %0, sp" : "=r"(sp));
-  for (std::uint32_t* w = &_stack_limit; w < sp - 16; ++w)
-    *w = kPaint;
-}
-std::uint32_t stack_used_bytes() {
-  const std::uint32_t* w = &_stack_limit;
-  while (w < &_stack_top && *w == kPaint)
-    ++w;
-  return static_cast<std::uint32_t>(reinterpret_cast<const char*>(&_stack_top) -
-                                    reinterpret_cast<const char*>(w));
-}
-
 // The controller lives in .bss: no heap, nothing big on the stack.
 alignas(replay::Rig<Scalar>) unsigned char g_rig_storage[sizeof(replay::Rig<Scalar>)];
 
@@ -183,7 +166,7 @@ alignas(replay::Rig<Scalar>) unsigned char g_rig_storage[sizeof(replay::Rig<Scal
 
 int main() {
   using namespace ffdrive::target;
-  paint_stack();
+  ffdrive::target::paint_stack();
 #if defined(FFDRIVE_VARIANT_FIXED)
   semihost_write("ffdrive replay image: Controller<Fixed> (Q31.32)\n");
 #else
@@ -274,7 +257,7 @@ int main() {
     *p = '\0';
     print(label, t);
   }
-  print("stack used [bytes]: ", stack_used_bytes());
+  print("stack used [bytes]: ", ffdrive::target::stack_used_bytes());
   const bool ok = g_result.torque_mismatch == 0u && g_result.status_mismatch == 0u;
   semihost_write(ok ? "PASS\n" : "FAIL\n");
   return ok ? 0 : 1;

@@ -96,6 +96,14 @@ TEST(SerialFrameCrc, CcittFalseCheckValue) {
   const std::uint8_t check[] = {'1', '2', '3', '4', '5', '6', '7', '8', '9'};
   EXPECT_EQ(node::crc16_ccitt(check, sizeof check), 0x29B1u);
   static_assert(node::crc16_ccitt(nullptr, 0) == 0xFFFFu);
+  // The table step equals the 8-shift step for every CRC state and every byte (16.7 million).
+  for (unsigned crc = 0; crc < 0x10000u; ++crc)
+    for (unsigned b = 0; b < 256u; ++b)
+      ASSERT_EQ(
+          node::crc16_ccitt_update(static_cast<std::uint16_t>(crc), static_cast<std::uint8_t>(b)),
+          node::crc16_ccitt_update_bitwise(static_cast<std::uint16_t>(crc),
+                                           static_cast<std::uint8_t>(b)))
+          << "crc " << crc << " byte " << b;
 }
 
 TEST(SerialFrame, RoundTripEveryClassicAndFdLength) {

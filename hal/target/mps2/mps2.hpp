@@ -32,6 +32,20 @@ inline std::uint32_t systick_value() {
   return reg(kSystCvr);
 }
 
+// CMSDK APB timer 0 (0x40000000), free-running as a 32-bit time base: counts down at the 25 MHz
+// peripheral clock from 0xFFFFFFFF and reloads there (every 171.8 s). A duration is the
+// difference of two readings modulo 2^32, whatever SysTick did meanwhile: no flag to race with.
+inline constexpr std::uint32_t kTimer0Base = 0x40000000u;
+inline void free_timer_start() {
+  reg(kTimer0Base + 0x0u) = 0u;           // CTRL: stop
+  reg(kTimer0Base + 0x8u) = 0xFFFFFFFFu;  // RELOAD
+  reg(kTimer0Base + 0x4u) = 0xFFFFFFFFu;  // VALUE
+  reg(kTimer0Base + 0x0u) = 1u;           // CTRL: enable, no interrupt, internal clock
+}
+inline std::uint32_t free_timer_value() {
+  return reg(kTimer0Base + 0x4u);
+}
+
 inline void wait_for_interrupt() {
   __asm volatile("wfi" ::: "memory");
 }
@@ -66,6 +80,24 @@ inline void semihost_write(const char* text) {
   semihost_call(0x20u, block);
   for (;;) {
   }
+}
+
+// Stack high-water mark: paint the stack below the caller's frame at the start of main, count
+// the words still painted after the run (mps2.ld's _stack_limit .. _stack_top).
+extern "C" std::uint32_t _stack_limit, _stack_top;
+inline constexpr std::uint32_t kStackPaint = 0xC0FFEE11u;
+inline void paint_stack() {
+  std::uint32_t* sp;
+  __asm volatile("mov %0, sp" : "=r"(sp));
+  for (std::uint32_t* w = &_stack_limit; w < sp - 16; ++w)
+    *w = kStackPaint;
+}
+inline std::uint32_t stack_used_bytes() {
+  const std::uint32_t* w = &_stack_limit;
+  while (w < &_stack_top && *w == kStackPaint)
+    ++w;
+  return static_cast<std::uint32_t>(reinterpret_cast<const char*>(&_stack_top) -
+                                    reinterpret_cast<const char*>(w));
 }
 
 // Decimal formatting without printf (newlib's printf would pull in malloc).

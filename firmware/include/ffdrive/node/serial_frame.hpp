@@ -21,7 +21,8 @@
 // and a frame cut short loses itself only (the next frame's marker starts afresh). A marker
 // that directly follows another (an idle fill) is no frame and no drop.
 //
-// Bounded work per byte (the CRC is 8 shift steps, no table), no heap, no exceptions.
+// Bounded work per byte (the CRC one lookup in a 512-byte constexpr table), no heap, no
+// exceptions.
 
 #include <array>
 #include <cstddef>
@@ -42,8 +43,9 @@ inline constexpr std::size_t kSerialMaxBodyBytes =
 // A body of at most 254 bytes takes one COBS overhead byte; plus the marker.
 inline constexpr std::size_t kSerialMaxEncodedBytes = 1 + kSerialMaxBodyBytes + 1;  // 72
 
-// One CRC-16/CCITT-FALSE step (MSB first); crc16_ccitt("123456789") == 0x29B1.
-constexpr std::uint16_t crc16_ccitt_update(std::uint16_t crc, std::uint8_t byte) {
+// One CRC-16/CCITT-FALSE step (MSB first) the long way, 8 shifts: builds the table, and the
+// tests check the table against it.
+constexpr std::uint16_t crc16_ccitt_update_bitwise(std::uint16_t crc, std::uint8_t byte) {
   crc = static_cast<std::uint16_t>(crc ^ (static_cast<std::uint16_t>(byte) << 8));
   for (int bit = 0; bit < 8; ++bit) {
     const bool msb = (crc & 0x8000u) != 0u;
@@ -52,6 +54,18 @@ constexpr std::uint16_t crc16_ccitt_update(std::uint16_t crc, std::uint8_t byte)
       crc = static_cast<std::uint16_t>(crc ^ 0x1021u);
   }
   return crc;
+}
+inline constexpr std::array<std::uint16_t, 256> kCrc16Table = [] {
+  std::array<std::uint16_t, 256> t{};
+  for (std::size_t i = 0; i < t.size(); ++i)
+    t[i] = crc16_ccitt_update_bitwise(0, static_cast<std::uint8_t>(i));
+  return t;
+}();
+// One step by the table: every byte on the UART goes through this (some 120 per tick each
+// way), where the 8 shifts cost about 40 instructions a byte on the M4F.
+// crc16_ccitt("123456789") == 0x29B1.
+constexpr std::uint16_t crc16_ccitt_update(std::uint16_t crc, std::uint8_t byte) {
+  return static_cast<std::uint16_t>((crc << 8) ^ kCrc16Table[((crc >> 8) ^ byte) & 0xFFu]);
 }
 inline constexpr std::uint16_t kCrc16Init = 0xFFFFu;
 
