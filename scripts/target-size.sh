@@ -40,10 +40,11 @@ for v in "M4F float:mps2-an386:$m4f:m4f" "M3 fixed:mps2-an385:$m3:m3"; do
   fwsu=$dir/firmware/target/CMakeFiles/ffdrive_fw.dir/fw_main.cpp.su
   [ -f "$fw" ] || { echo "target-size: $fw missing" >&2; exit 1; }
   read -r text data bss _ < <(arm-none-eabi-size "$fw" | awk 'NR == 2 {print $1, $2, $3}')
-  path=$(arm-none-eabi-nm -S "$fw" | awk '$4 ~ /kGatePathQ28/ {print strtonum("0x" $2)}')
-  firmware=$(arm-none-eabi-nm -S "$fw" | awk '$4 ~ /g_fw_storage/ {print strtonum("0x" $2)}')
-  echo "ffdrive_fw: text $text B (gate path ${path:-0} B), data $data B," \
-    "statics $((bss - reserve)) B (firmware ${firmware:-?} B), stack reserve $reserve B"
+  hexsize() { arm-none-eabi-nm -S "$fw" | awk -v n="$1" '$4 ~ n {print $2}'; }
+  path=$((16#$(hexsize kGatePathQ28)))
+  firmware=$((16#$(hexsize g_fw_storage)))
+  echo "ffdrive_fw: text $text B (gate path $path B), data $data B," \
+    "statics $((bss - reserve)) B (firmware $firmware B), stack reserve $reserve B"
   echo "static frames (-fstack-usage), largest of fw_main.cpp's translation unit:"
   sed -E 's/^.*\.(hpp|cpp):[0-9]+:[0-9]+://' "$fwsu" | sort -t$'\t' -k2 -n -r | head -n 8 |
     awk -F'\t' '{printf "  %6d B  %s\n", $2, substr($1, 1, 100)}'

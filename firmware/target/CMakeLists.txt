@@ -68,19 +68,29 @@ endif()
 # it at build time, so the vectors always match the current core and nothing large is committed.
 find_program(FFDRIVE_HOST_CXX NAMES g++ c++ NO_CMAKE_FIND_ROOT_PATH REQUIRED)
 file(GLOB_RECURSE FFDRIVE_CORE_HEADERS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/firmware/include/*.hpp)
+# ffdrive_host_tool(<exe> SOURCES ... [FLAGS ...] [DEPENDS ...] COMMENT text): a host program the
+# cross build compiles with the host compiler (core and host_sim headers, Eigen) and runs at
+# build time to generate a header; it is rebuilt when a core header changes.
+function(ffdrive_host_tool exe)
+  cmake_parse_arguments(T "" "COMMENT" "SOURCES;FLAGS;DEPENDS" ${ARGN})
+  add_custom_command(
+    OUTPUT ${exe}
+    COMMAND ${FFDRIVE_HOST_CXX} -std=c++20 -O2 -DEIGEN_MAX_STATIC_ALIGN_BYTES=0
+            -DEIGEN_DONT_VECTORIZE ${T_FLAGS} -I${PROJECT_SOURCE_DIR}/firmware/include
+            -I${PROJECT_SOURCE_DIR}/host_sim/include -isystem ${FFDRIVE_EIGEN_DIR} ${T_SOURCES}
+            -o ${exe}
+    DEPENDS ${T_SOURCES} ${T_DEPENDS} ${FFDRIVE_CORE_HEADERS}
+    COMMENT "${T_COMMENT}"
+    VERBATIM)
+endfunction()
 set(FFDRIVE_GOLDEN_GEN_SRC ${PROJECT_SOURCE_DIR}/tests/target/golden_gen.cpp)
 set(FFDRIVE_GOLDEN_GEN ${CMAKE_CURRENT_BINARY_DIR}/golden_gen)
 set(FFDRIVE_GOLDEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/golden)
-add_custom_command(
-  OUTPUT ${FFDRIVE_GOLDEN_GEN}
-  COMMAND ${FFDRIVE_HOST_CXX} -std=c++20 -O2 -DEIGEN_MAX_STATIC_ALIGN_BYTES=0 -DEIGEN_DONT_VECTORIZE
-          -I${PROJECT_SOURCE_DIR}/firmware/include -I${CMAKE_CURRENT_SOURCE_DIR}
-          -I${PROJECT_SOURCE_DIR}/host_sim/include -isystem ${FFDRIVE_EIGEN_DIR}
-          ${FFDRIVE_GOLDEN_GEN_SRC} -o ${FFDRIVE_GOLDEN_GEN}
-  DEPENDS ${FFDRIVE_GOLDEN_GEN_SRC} ${CMAKE_CURRENT_SOURCE_DIR}/replay.hpp ${FFDRIVE_CORE_HEADERS}
-          ${PROJECT_SOURCE_DIR}/host_sim/include/ffdrive/sim/rigid_plant.hpp
-  COMMENT "Golden vectors: building the generator with the host compiler"
-  VERBATIM)
+ffdrive_host_tool(${FFDRIVE_GOLDEN_GEN} SOURCES ${FFDRIVE_GOLDEN_GEN_SRC}
+                  FLAGS -I${CMAKE_CURRENT_SOURCE_DIR}
+                  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/replay.hpp
+                          ${PROJECT_SOURCE_DIR}/host_sim/include/ffdrive/sim/rigid_plant.hpp
+                  COMMENT "Golden vectors: building the generator with the host compiler")
 add_custom_command(
   OUTPUT ${FFDRIVE_GOLDEN_DIR}/golden.hpp
   COMMAND ${CMAKE_COMMAND} -E make_directory ${FFDRIVE_GOLDEN_DIR}
@@ -120,17 +130,11 @@ set(FFDRIVE_PATH_GEN_SRCS ${CMAKE_CURRENT_SOURCE_DIR}/path_gen.cpp
     ${PROJECT_SOURCE_DIR}/host_sim/src/planner.cpp ${PROJECT_SOURCE_DIR}/host_sim/src/teach_points.cpp)
 set(FFDRIVE_PATH_GEN ${CMAKE_CURRENT_BINARY_DIR}/path_gen)
 set(FFDRIVE_PATH_DIR ${CMAKE_CURRENT_BINARY_DIR}/gate_path)
-add_custom_command(
-  OUTPUT ${FFDRIVE_PATH_GEN}
-  COMMAND ${FFDRIVE_HOST_CXX} -std=c++20 -O2 -DEIGEN_MAX_STATIC_ALIGN_BYTES=0 -DEIGEN_DONT_VECTORIZE
-          "-DFFDRIVE_SOURCE_DIR=\"${PROJECT_SOURCE_DIR}\"" -I${PROJECT_SOURCE_DIR}/firmware/include
-          -I${PROJECT_SOURCE_DIR}/host_sim/include -isystem ${FFDRIVE_EIGEN_DIR}
-          ${FFDRIVE_PATH_GEN_SRCS} -o ${FFDRIVE_PATH_GEN}
-  DEPENDS ${FFDRIVE_PATH_GEN_SRCS} ${FFDRIVE_CORE_HEADERS}
-          ${PROJECT_SOURCE_DIR}/host_sim/include/ffdrive/sim/planner.hpp
-          ${PROJECT_SOURCE_DIR}/host_sim/include/ffdrive/sim/teach_points.hpp
-  COMMENT "Gate path: building the planner with the host compiler"
-  VERBATIM)
+ffdrive_host_tool(${FFDRIVE_PATH_GEN} SOURCES ${FFDRIVE_PATH_GEN_SRCS}
+                  FLAGS "-DFFDRIVE_SOURCE_DIR=\"${PROJECT_SOURCE_DIR}\""
+                  DEPENDS ${PROJECT_SOURCE_DIR}/host_sim/include/ffdrive/sim/planner.hpp
+                          ${PROJECT_SOURCE_DIR}/host_sim/include/ffdrive/sim/teach_points.hpp
+                  COMMENT "Gate path: building the planner with the host compiler")
 add_custom_command(
   OUTPUT ${FFDRIVE_PATH_DIR}/gate_path.hpp
   COMMAND ${CMAKE_COMMAND} -E make_directory ${FFDRIVE_PATH_DIR}
@@ -138,21 +142,26 @@ add_custom_command(
   DEPENDS ${FFDRIVE_PATH_GEN} ${PROJECT_SOURCE_DIR}/host_sim/data/gate_points.csv
   COMMENT "Gate path: planning it for the product image"
   VERBATIM)
-ffdrive_add_image(ffdrive_fw SOURCES fw_main.cpp ${FFDRIVE_PATH_DIR}/gate_path.hpp NO_RUN)
-target_include_directories(ffdrive_fw PRIVATE ${FFDRIVE_PATH_DIR})
-target_link_libraries(ffdrive_fw PRIVATE ffdrive_node_core)
-target_compile_definitions(ffdrive_fw PRIVATE FFDRIVE_FW_LOCKSTEP
-                           $<$<STREQUAL:${FFDRIVE_SCALAR_VARIANT},fixed>:FFDRIVE_VARIANT_FIXED>)
-# Stack frames per function (.su beside the object) for the stack bound in docs/target.md.
-target_compile_options(ffdrive_fw PRIVATE -fstack-usage -fno-threadsafe-statics)
+# ffdrive_add_fw_image(<name> [NO_RUN] [DEFINES ...]): the product image's sources with its gate
+# path, lockstep on this board, the variant's scalar.
+function(ffdrive_add_fw_image name)
+  cmake_parse_arguments(FW "NO_RUN" "" "DEFINES" ${ARGN})
+  set(run "")
+  if(FW_NO_RUN)
+    set(run NO_RUN)
+  endif()
+  ffdrive_add_image(${name} SOURCES fw_main.cpp ${FFDRIVE_PATH_DIR}/gate_path.hpp ${run})
+  target_include_directories(${name} PRIVATE ${FFDRIVE_PATH_DIR})
+  target_link_libraries(${name} PRIVATE ffdrive_node_core)
+  target_compile_definitions(${name} PRIVATE FFDRIVE_FW_LOCKSTEP ${FW_DEFINES}
+                             $<$<STREQUAL:${FFDRIVE_SCALAR_VARIANT},fixed>:FFDRIVE_VARIANT_FIXED>)
+  # Stack frames per function (.su beside the object) for the stack figures in docs/target.md.
+  target_compile_options(${name} PRIVATE -fstack-usage -fno-threadsafe-statics)
+endfunction()
+ffdrive_add_fw_image(ffdrive_fw NO_RUN)
 
 # The boot check is tested: the same image with one bit of its parameter file flipped must
 # refuse to boot (no controller, nothing on the bus) and say why.
-ffdrive_add_image(ffdrive_fw_badparams SOURCES fw_main.cpp ${FFDRIVE_PATH_DIR}/gate_path.hpp)
-target_include_directories(ffdrive_fw_badparams PRIVATE ${FFDRIVE_PATH_DIR})
-target_link_libraries(ffdrive_fw_badparams PRIVATE ffdrive_node_core)
-target_compile_definitions(ffdrive_fw_badparams PRIVATE FFDRIVE_FW_LOCKSTEP FFDRIVE_FW_CORRUPT_PARAMS
-                           $<$<STREQUAL:${FFDRIVE_SCALAR_VARIANT},fixed>:FFDRIVE_VARIANT_FIXED>)
-target_compile_options(ffdrive_fw_badparams PRIVATE -fno-threadsafe-statics)
+ffdrive_add_fw_image(ffdrive_fw_badparams DEFINES FFDRIVE_FW_CORRUPT_PARAMS)
 set_tests_properties(${FFDRIVE_TEST_PREFIX}ffdrive_fw_badparams.qemu PROPERTIES
                      PASS_REGULAR_EXPRESSION "compiled parameters: parameter file corrupt[^\n]*\nDH structure: ok\nboot refused: no controller, no torque\nFAIL")
