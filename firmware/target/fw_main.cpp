@@ -91,7 +91,7 @@ struct RunStats {
   std::uint32_t periods = 0;          // SysTick interrupts
   std::uint32_t waits = 0;            // periods a lockstep tick waited for its feedback
   std::uint32_t wait_timeouts = 0;    // lockstep ticks run without feedback after the wait
-  std::uint32_t tick_counts_max = 0;  // longest tick, SysTick counts from the interrupt's entry
+  std::uint32_t tick_counts_max = 0;  // longest tick, timer 0 counts (25 MHz) from the entry
   std::uint64_t tick_counts_sum = 0;
   std::uint32_t overruns = 0;  // ticks longer than one period
   // Where in its period a tick's interrupt was entered (SysTick counts after the reload). On a
