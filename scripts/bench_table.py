@@ -31,7 +31,7 @@ END = "<!-- bench-table:end -->"
 HOST_BENCHMARKS = [
     ("BM_Rnea_ffdrive_double", "our RNEA, double, rigid model (armature, friction zero but evaluated)"),
     ("BM_Rnea_ffdrive_float", "the same RNEA, float"),
-    ("BM_Rnea_ffdrive_fixed", "the same RNEA, Q31.32 fixed point (the M3 scalar)"),
+    ("BM_Rnea_ffdrive_fixed", "the same RNEA, Q15.16 fixed point in normalised units (the M3 scalar)"),
     ("BM_Rnea_KDL", "KDL 1.5 ChainIdSolver_RNE, same chain"),
     ("BM_Rnea_Simbody", "Simbody 3.7: set Q, U, realize(Velocity), residual forces"),
     ("BM_RneaGeneric_ffdrive_double", "the generic recursion (full 3×3 rotations), the tests' reference"),
@@ -40,9 +40,9 @@ HOST_BENCHMARKS = [
     ("BM_Tick_pd_float", "controller tick, PD, float"),
     ("BM_Tick_gravity_float", "controller tick, gravity compensation, float"),
     ("BM_Tick_complete_float", "controller tick, complete compensation, float"),
-    ("BM_Tick_pd_fixed", "controller tick, PD, Q31.32"),
-    ("BM_Tick_gravity_fixed", "controller tick, gravity compensation, Q31.32"),
-    ("BM_Tick_complete_fixed", "controller tick, complete compensation, Q31.32"),
+    ("BM_Tick_pd_fixed", "controller tick, PD, Q15.16"),
+    ("BM_Tick_gravity_fixed", "controller tick, gravity compensation, Q15.16"),
+    ("BM_Tick_complete_fixed", "controller tick, complete compensation, Q15.16"),
     ("BM_Difference5", "difference window step, five-point rule, float"),
     ("BM_Ik", "analytic IK, nearest of all branches, double"),
     ("BM_SinCos6_double", "diagnostic: 6 sin + 6 cos, double"),
@@ -50,7 +50,9 @@ HOST_BENCHMARKS = [
 ]
 
 M4F_BUDGET = 5000
-M3_BUDGET = 12000
+# M3 Q15.16, instructions per tracking tick: mean per method, and the complete tick's maximum.
+M3_BUDGETS = {"pd": 5000, "gravity": 8000, "complete": 12000}
+M3_COMPLETE_MAX = 15000
 
 
 def load(path):
@@ -155,12 +157,12 @@ def why_target(stages, total, name):
     if all(f"tick_complete.{k}" in s for k in STAGES):
         parts.append("stage timers of the complete tick: " + ", ".join(
             f"{k} {s[f'tick_complete.{k}']}" for k in STAGES))
-    if "rnea_terms" in s and "rnea" in s:
-        parts.append(f"the complete tick's feedforward is one RNEA chain ({s['rnea']}; G alone "
-                     f"{s.get('gravity', '?')} for gravity, none for pd; the split terms "
-                     f"{s['rnea_terms']}, for logs only)")
+    if "feedforward_complete" in s:
+        parts.append(f"the complete tick's feedforward is one RNEA chain "
+                     f"({s['feedforward_complete']}; G alone {s.get('feedforward_gravity', '?')} "
+                     f"for gravity, none for pd)")
     if name == "m3_fixed" and "op_mul" in s:
-        parts.append(f"a Q31.32 multiply costs {s['op_mul']} instructions, an add "
+        parts.append(f"a Q15.16 multiply costs {s['op_mul']} instructions, an add "
                      f"{s.get('op_add', '?')}, a divide {s.get('op_div', '?')}, a sqrt "
                      f"{s.get('op_sqrt', '?')} (M4F float: {stages.get('m4f_float', {}).get('op_mul', '?')}"
                      f", {stages.get('m4f_float', {}).get('op_add', '?')}, "
@@ -212,12 +214,18 @@ def build(out_dir, m4f_dir, m3_dir):
                           1000.0, fmt_ns)
     rows.append((g, m, s, ""))
     m4f = icount.get("m4f_float", {}).get("complete") if icount else None
-    m3 = icount.get("m3_fixed", {}).get("complete") if icount else None
     inst = lambda v: f"{v:,} instructions".replace(",", " ")
     g, m, s = budget_goal("complete tick ≤ 5 000 instructions, M4F float", m4f, M4F_BUDGET, inst)
     rows.append((g, m, s, why_target(stages, m4f, "m4f_float") if "missed" in s else ""))
-    g, m, s = budget_goal("complete tick ≤ 12 000 instructions, M3 Q31.32", m3, M3_BUDGET, inst)
-    rows.append((g, m, s, why_target(stages, m3, "m3_fixed") if "missed" in s else ""))
+    for method, budget in M3_BUDGETS.items():
+        m3 = icount.get("m3_fixed", {}).get(method) if icount else None
+        g, m, s = budget_goal(f"{method} tick ≤ {budget:,} instructions mean, M3 Q15.16".replace(
+            ",", " "), m3, budget, inst)
+        rows.append((g, m, s, why_target(stages, m3, "m3_fixed") if "missed" in s else ""))
+    m3max = detail.get("m3_fixed", {}).get("complete", {}).get("max") if detail else None
+    g, m, s = budget_goal("complete tick ≤ 15 000 instructions at most, M3 Q15.16", m3max,
+                          M3_COMPLETE_MAX, inst)
+    rows.append((g, m, s, ""))
     for r in rows:
         md.append("| " + " | ".join(r) + " |")
     if not icount:
@@ -253,7 +261,7 @@ def build(out_dir, m4f_dir, m3_dir):
               "| flash without golden vectors [B] | RAM [B] (incl. 16 KiB stack) |")
     md.append("|---|---|---|---|---|---|---|")
     for name, label, d in (("m4f_float", "M4F float (`mps2-an386`)", m4f_dir),
-                           ("m3_fixed", "M3 Q31.32 (`mps2-an385`)", m3_dir)):
+                           ("m3_fixed", "M3 Q15.16 (`mps2-an385`)", m3_dir)):
         cells = []
         for method in ("pd", "gravity", "complete"):
             mean = icount.get(name, {}).get(method) if icount else None
@@ -275,11 +283,12 @@ def build(out_dir, m4f_dir, m3_dir):
     md.append("### Target: instructions per call")
     md.append("")
     if stages:
-        md.append("| stage | M4F float | M3 Q31.32 |")
+        md.append("| stage | M4F float | M3 Q15.16 |")
         md.append("|---|---|---|")
-        labels = [("rnea", "RNEA, one chain (`inverse_dynamics`: the complete tick's feedforward)"),
-                  ("rnea_terms", "split terms (`inverse_dynamics_terms`, logs only)"),
-                  ("gravity", "G(q) (`gravity`)"),
+        labels = [("feedforward_complete", "the complete feedforward (`Feedforward::total`: one RNEA "
+                   "chain; for Q15.16 the unit conversion and input limits included)"),
+                  ("feedforward_gravity", "G(q) (`Feedforward::gravity`)"),
+                  ("rnea_terms", "split terms (`inverse_dynamics_terms`, logs only; SI scalars)"),
                   ("sincos6", "6 sin + 6 cos"),
                   ("friction6", "6 friction terms"),
                   ("q28_to_rad6", "6 Q3.28 angle → scalar conversions"),
@@ -301,7 +310,7 @@ def build(out_dir, m4f_dir, m3_dir):
         md.append("| method | variant | tick | " + " | ".join(STAGES) + " |")
         md.append("|---|---|---|" + "---|" * len(STAGES))
         for method in ("pd", "gravity", "complete"):
-            for name, label in (("m4f_float", "M4F float"), ("m3_fixed", "M3 Q31.32")):
+            for name, label in (("m4f_float", "M4F float"), ("m3_fixed", "M3 Q15.16")):
                 v = stages.get(name, {})
                 cells = [str(v.get(f"tick_{method}", "—"))] + [
                     str(v.get(f"tick_{method}.{k}", "—")) for k in STAGES]

@@ -1,5 +1,5 @@
 // The product image ffdrive_fw: the firmware of the drive MCU, one per variant
-// (node::Firmware<float> on the M4F, node::Firmware<Fixed> on the M3). What it does, in order:
+// (node::Firmware<float> on the M4F, node::Firmware<Q16> on the M3). What it does, in order:
 //
 //   boot     the identified parameters compiled in (params/compiled_params.hpp) are parsed and
 //            checked like a file read from storage, and the description's DH table against the
@@ -47,9 +47,9 @@
 #include "uart.hpp"
 
 #if defined(FFDRIVE_VARIANT_FIXED)
-#include "ffdrive/fixed/fixed.hpp"
-using Scalar = ffdrive::fixed::Fixed;
-constexpr const char* kVariant = "node::Firmware<Fixed> (Q31.32)";
+#include "ffdrive/variant.hpp"
+using Scalar = ffdrive::M3Scalar;
+constexpr const char* kVariant = "node::Firmware<Q16> (Q15.16)";
 #else
 using Scalar = float;
 constexpr const char* kVariant = "node::Firmware<float>";
@@ -266,6 +266,9 @@ int main() {
   fw.feeder().set_points_q28(kGatePathQ28, kGatePathPoints);
   fw.node().set_event_sink(&events);
 
+  // Range events of the set-up (parameter conversions) apart from those of the run.
+  const std::uint32_t setup_range_events = fixed::saturation_counters().total();
+  fixed::reset_saturation_counters();
   g_uart.start(115'200u);
   target::free_timer_start();
   fw.node().boot();  // the boot-up heartbeat
@@ -324,6 +327,11 @@ int main() {
         d.truncated + d.bad_length + d.bad_fd_length + d.bad_header + d.overlong + d.bad_check);
   field("serial_tx_full", port.stats().tx_full);
   field("stack_used_bytes", target::stack_used_bytes());
+  // Fixed-point range events (fixed/q16.hpp: conversions, the feedforward's input limits, rates
+  // beyond the format) of the set-up and of the run: none on a path inside the envelope, none
+  // ever in float.
+  field("setup_range_events", setup_range_events);
+  field("range_events", fixed::saturation_counters().total());
   const bool ok = fw.controller().status().faults == 0u && r.wait_timeouts == 0u &&
                   st.send_failures == 0u && u.rx_overruns == 0u && g_uart.stream().rx_lost() == 0u;
   target::semihost_write(ok ? "PASS\n" : "FAIL\n");

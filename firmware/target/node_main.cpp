@@ -1,6 +1,6 @@
 // CAN node image: the firmware's CAN node (firmware/include/ffdrive/node/, the code the host
 // programs run as ffdrive-fw) built for the MCU through its composition root node::Firmware —
-// Controller<float> on the M4F, Controller<Fixed> on the M3 — and run in the 1 ms SysTick
+// Controller<float> on the M4F, Controller<Q16> on the M3 — and run in the 1 ms SysTick
 // interrupt against a loopback port that plays the drive: every SYNC is answered with the
 // feedback of an arm at rest, except for a gap that latches the watchdog. A client enables the
 // controller, sends an unknown frame and, after the gap, clears the fault. The image checks the
@@ -21,8 +21,8 @@
 #include "target_hal.hpp"
 
 #if defined(FFDRIVE_VARIANT_FIXED)
-#include "ffdrive/fixed/fixed.hpp"
-using Scalar = ffdrive::fixed::Fixed;
+#include "ffdrive/variant.hpp"
+using Scalar = ffdrive::M3Scalar;
 #else
 using Scalar = float;
 #endif
@@ -193,7 +193,7 @@ extern "C" void ISR_SysTick() {
 int main() {
   using namespace ffdrive::target;
 #if defined(FFDRIVE_VARIANT_FIXED)
-  semihost_write("ffdrive node image: node::Firmware<Fixed> (Q31.32)\n");
+  semihost_write("ffdrive node image: node::Firmware<Q16> (Q15.16)\n");
 #else
   semihost_write("ffdrive node image: node::Firmware<float>\n");
 #endif

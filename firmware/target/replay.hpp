@@ -16,6 +16,7 @@
 #include "ffdrive/control/controller.hpp"
 #include "ffdrive/control/setup.hpp"
 #include "ffdrive/fixed/fixed.hpp"
+#include "ffdrive/fixed/q16.hpp"
 #include "ffdrive/node/control_core.hpp"
 #include "ffdrive/robot/rnea.hpp"
 
@@ -40,6 +41,12 @@ struct Codec<fixed::Fixed> {
   using Raw = std::int64_t;
   static Raw encode(fixed::Fixed v) { return v.raw(); }
   static fixed::Fixed decode(Raw r) { return fixed::Fixed::from_raw(r); }
+};
+template <>
+struct Codec<fixed::Q16> {
+  using Raw = std::int32_t;
+  static Raw encode(fixed::Q16 v) { return v.raw(); }
+  static fixed::Q16 decode(Raw r) { return fixed::Q16::from_raw(r); }
 };
 template <>
 struct Codec<float> {
@@ -73,14 +80,19 @@ void for_each_scalar(robot::RneaModel<S>& m, F&& f) {
   vec(m.stribeck_Nm);
   vec(m.stribeck_velocity_sq);
   vec(m.smoothing_velocity_sq);
+  vec(m.inv_stribeck_velocity);
+  vec(m.inv_smoothing_velocity);
   vec(m.gravity_m_s2);
+  vec(m.input_limit_qd);
+  vec(m.input_limit_qdd);
 }
 inline constexpr std::size_t kModelScalars =
-    kNumJoints * (1 + 1 + 3 + 1 + 1 + 3 + 9) + 1 + 6 * 6 + 3;
+    kNumJoints * (1 + 1 + 3 + 1 + 1 + 3 + 9) + 1 + 6 * 6 + 3 + 4 * 6;
 template <typename S>
 inline constexpr bool kModelLayoutChecked = sizeof(robot::RneaModel<S>) == kModelScalars *
                                                                                sizeof(S);
-static_assert(kModelLayoutChecked<float> && kModelLayoutChecked<fixed::Fixed>,
+static_assert(kModelLayoutChecked<float> && kModelLayoutChecked<fixed::Fixed> &&
+                  kModelLayoutChecked<fixed::Q16>,
               "RneaModel gained a field: extend for_each_scalar");
 
 // The producer side of the queue: one lap of the gate path, forwards or backwards, pushed as

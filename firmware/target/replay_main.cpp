@@ -1,5 +1,5 @@
 // Golden-vector replay image: the 1 ms control ISR on SysTick runs the real controller tick
-// (Controller<float> on the M4F, Controller<Fixed> on the M3) on encoder counts the host
+// (Controller<float> on the M4F, Controller<Q16> on the M3) on encoder counts the host
 // recorded, through the target HAL's drive registers, and compares every tick's outputs with
 // the host's: bit for bit in fixed point; within 1e-5 relative in float (sinf/cosf of newlib
 // and glibc may differ by an ulp). Prints the result and the instructions per tick of each
@@ -10,13 +10,14 @@
 #include <cstring>
 #include <new>
 
+#include "ffdrive/variant.hpp"
 #include "golden.hpp"  // generated at build time by tests/target/golden_gen.cpp
 #include "mps2.hpp"
 #include "replay.hpp"
 #include "target_hal.hpp"
 
 #if defined(FFDRIVE_VARIANT_FIXED)
-using Scalar = ffdrive::fixed::Fixed;
+using Scalar = ffdrive::M3Scalar;
 #else
 using Scalar = float;
 #endif
@@ -76,7 +77,7 @@ void compare(std::uint32_t k, const control::TickOutput<Scalar>& out) {
     // Self-check image: one torque off by the smallest amount the comparison must catch.
     if (k == kInjectTick && j == 2) {
 #if defined(FFDRIVE_VARIANT_FIXED)
-      mine = Scalar::from_raw(mine.raw() + 1);  // one LSB: 2.3e-10 N·m
+      mine = Scalar::from_raw(mine.raw() + 1);  // one LSB: 1.5e-5 N·m
 #else
       mine = mine + (2.0f * kRelTol * (mine < 0.0f ? -mine : mine) + 2.0f * kAbsTol);
 #endif
@@ -168,7 +169,7 @@ int main() {
   using namespace ffdrive::target;
   ffdrive::target::paint_stack();
 #if defined(FFDRIVE_VARIANT_FIXED)
-  semihost_write("ffdrive replay image: Controller<Fixed> (Q31.32)\n");
+  semihost_write("ffdrive replay image: Controller<Q16> (Q15.16)\n");
 #else
   semihost_write("ffdrive replay image: Controller<float>\n");
 #endif

@@ -24,6 +24,7 @@
 
 #include "baselines.hpp"
 #include "ffdrive/control/controller.hpp"
+#include "ffdrive/control/feedforward.hpp"
 #include "ffdrive/control/setup.hpp"
 #include "ffdrive/fixed/fixed.hpp"
 #include "ffdrive/math.hpp"
@@ -33,9 +34,10 @@
 #include "ffdrive/robot/rnea.hpp"
 #include "ffdrive/traj/angle_q28.hpp"
 #include "ffdrive/traj/diff_window.hpp"
+#include "ffdrive/variant.hpp"
 
 using namespace ffdrive;
-using fixed::Fixed;
+using Fixed = M3Scalar;  // the M3 variant's scalar, Q15.16 (the benchmarks' "fixed")
 
 namespace {
 
@@ -46,10 +48,9 @@ constexpr double kBaselineTol_Nm = 1e-9;  // double vs double: same physics, rou
 // float: ~1e-7 relative rounding through six links and sin/cos; 1e-5 of the state's largest
 // torque leaves a factor ~5 over what was measured (1.9e-6).
 constexpr double kFloatRelTol = 1e-5;
-// Q31.32: resolution 2.3e-10, fixed-point sin/cos/sqrt; the fixed-point tests allow 0.2 % of
-// rated torque on the tick (docs/fixed-point.md), the RNEA alone is far better than that
-// (measured 1.2e-7).
-constexpr double kFixedTol_Nm = 1e-6;
+// Q15.16 in normalised units (docs/fixed-point.md): the fixed-point tests allow 0.2 % of rated
+// torque; this bound is 0.2 % of the smallest joint's (J6, 8 N m) on every joint.
+constexpr double kFixedTol_Nm = 0.016;
 constexpr double kIkTol_rad = 1e-9;
 constexpr double kNoLimit = 1e300;  // an informative entry of the check list, not a check
 
@@ -115,14 +116,15 @@ const robot::RneaModel<S>& rigid_model() {
 
 // ---- RNEA -----------------------------------------------------------------------------------
 
+// Through the tick's feedforward stage (SI in and out; for Q15.16 the normalised units'
+// conversion and input limits included, for double and float a direct call).
 template <typename S>
 void BM_Rnea_ffdrive(benchmark::State& st) {
-  const auto& m = rigid_model<S>();
-  robot::RneaData<S> data;
+  control::Feedforward<S> ff(rigid_model<S>());
   const StatesS<S>& s = states_as<S>();
   std::size_t i = 0;
   for (auto _ : st) {
-    const auto& tau = robot::inverse_dynamics(m, data, s.q[i], s.qd[i], s.qdd[i]);
+    const auto& tau = ff.total(s.q[i], s.qd[i], s.qdd[i]);
     benchmark::DoNotOptimize(tau.data());
     benchmark::ClobberMemory();
     i = (i + 1) % kNumStates;
@@ -526,16 +528,15 @@ struct Check {
 template <typename S>
 double worst_vs_double(double& worst_rel) {
   const auto& md = rigid_model<double>();
-  const auto& ms = rigid_model<S>();
+  control::Feedforward<S> ff(rigid_model<S>());
   robot::RneaData<double> dd;
-  robot::RneaData<S> ds;
   const StatesS<S>& s = states_as<S>();
   double worst = 0.0;
   worst_rel = 0.0;
   for (std::size_t i = 0; i < kNumStates; ++i) {
     const State& x = states()[i];
     const JointVec<double> ref = robot::inverse_dynamics(md, dd, x.q, x.qd, x.qdd);
-    const JointVec<S>& got = robot::inverse_dynamics(ms, ds, s.q[i], s.qd[i], s.qdd[i]);
+    const JointVec<S>& got = ff.total(s.q[i], s.qd[i], s.qdd[i]);
     const double scale = ref.cwiseAbs().maxCoeff();
     for (Eigen::Index j = 0; j < 6; ++j) {
       const double e = std::abs(static_cast<double>(got(j)) - ref(j));

@@ -27,10 +27,10 @@
 #include "ffdrive/traj/diff_window.hpp"
 #include "mps2.hpp"
 
-#ifdef FFDRIVE_VARIANT_FIXED
-#include "ffdrive/fixed/fixed.hpp"
-using Scalar = ffdrive::fixed::Fixed;
-#define FFDRIVE_VARIANT_NAME "Controller scalar Q31.32 (M3)"
+#if defined(FFDRIVE_VARIANT_FIXED)
+#include "ffdrive/variant.hpp"
+using Scalar = ffdrive::M3Scalar;
+#define FFDRIVE_VARIANT_NAME "Controller scalar Q15.16 (M3)"
 #else
 using Scalar = float;
 #define FFDRIVE_VARIANT_NAME "Controller scalar float (M4F)"
@@ -311,6 +311,22 @@ int main() {
   const std::uint32_t overhead = measure([](std::size_t k) { keep(g_in.q[k](0)); }, 0u);
   print("loop_overhead", overhead);
 
+  // The tick's feedforward stage: SI in and out (the normalised units' conversion and input
+  // limits included for Q15.16).
+  static control::Feedforward<Scalar> ff(g_model);
+  print("feedforward_complete", measure(
+                                    [](std::size_t k) {
+                                      const auto& t = ff.total(g_in.q[k], g_in.qd[k], g_in.qdd[k]);
+                                      keep(t(5));
+                                    },
+                                    overhead));
+  print("feedforward_gravity", measure(
+                                   [](std::size_t k) {
+                                     const auto& t = ff.gravity(g_in.q[k]);
+                                     keep(t(5));
+                                   },
+                                   overhead));
+#if !defined(FFDRIVE_VARIANT_FIXED)  // Q15.16's recursion takes model units: the stage above
   print("rnea_terms", measure(
                           [](std::size_t k) {
                             const auto& t = robot::inverse_dynamics_terms(
@@ -331,6 +347,7 @@ int main() {
                          keep(t(5));
                        },
                        overhead));
+#endif
   print("sincos6", measure(
                        [](std::size_t k) {
                          Scalar acc = Scalar(0);
@@ -396,7 +413,7 @@ int main() {
                        overhead) /
                        kOps);
   {
-    static traj::DiffWindow<Scalar> w(static_cast<Scalar>(kTick_s));
+    static traj::DiffWindow<Scalar> w(kTick_s);
     static traj::DiffOutput<Scalar> out;
     static std::uint32_t next = 0;
     for (; next < 8; ++next)

@@ -40,7 +40,9 @@ image     the product image ffdrive_fw under QEMU (-icount) in the loop: its UAR
           tick, nothing refused; against the host float build's in-process run of the same
           scenario (same parameters, enable and start ticks), the drive's torque per tick within
           1e-4 of each joint's peak and the max joint errors within 1 %. Tick times at the
-          modelled clock are reported; on the M4F (mps2-an386) 0 overruns is asserted.
+          modelled clock are reported, and 0 overruns asserted on both boards (the M4F at
+          125 M instructions/s, the M3 at 62.5: below a 72 MHz Cortex-M3); no fixed-point
+          range event in the set-up or the run.
 realtime  10.5 s of 1 ms timer ticks, judged on what the code guarantees whatever the scheduler
           did (fw_ticks.txt, one line per tick): the run completes; the controller's count of
           ticks without fresh feedback equals the gaps the session saw; kWatchdog latches at
@@ -459,8 +461,10 @@ def check_image():
           "instructions), max %.1f us (%d instructions) of a %d us period; overruns %s" % (
               icount, ips * 1e-6, mean_us, mean_us * 1e-6 * ips, max_us, max_us * 1e-6 * ips,
               int(r["period_counts"]) * ns_per_count * 1e-3, r["overruns"]))
-    if machine == "mps2-an386":
-        check("M4F image at its modelled clock: 0 overruns", r["overruns"] == "0", r["overruns"])
+    check("image at its modelled clock: 0 overruns", r["overruns"] == "0", r["overruns"])
+    check("no fixed-point range event (set-up, run)",
+          r["setup_range_events"] == "0" and r["range_events"] == "0",
+          "%s, %s" % (r["setup_range_events"], r["range_events"]))
 
     lines = decode()
     syncs = count(lines, " SYNC counter=")

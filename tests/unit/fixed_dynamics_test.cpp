@@ -1,7 +1,9 @@
-// The same RNEA and controller templates instantiated for Q31.32 fixed point and float,
-// cross-checked against the double reference: inside the operating envelope the fixed-point
-// complete feedforward stays within 0.2 % of each joint's rated torque with zero saturation
-// events; beyond the envelope it saturates, counts, and the tick's output stays bounded.
+// The same RNEA and controller templates in fixed point and float, cross-checked against the
+// double reference. The RNEA tests run Q31.32 (the former M3 scalar, kept as the exact 64-bit
+// reference arithmetic): inside the operating envelope its complete feedforward stays within
+// 0.2 % of each joint's rated torque with zero saturation events; beyond the envelope it
+// saturates, counts, and stays bounded. The controller tests run the M3 variant's scalar
+// (Q15.16, whose RNEA is tested in q16_test.cpp): the tick against double on the same inputs.
 
 // 10^5 states through three RNEA instantiations is compute-bound Eigen code: keep it optimised
 // in the Debug+ASan tree too (the sanitizers still instrument every operation), so the test
@@ -22,9 +24,11 @@
 #include "ffdrive/hal/inproc.hpp"
 #include "ffdrive/robot/description.hpp"
 #include "ffdrive/robot/rnea.hpp"
+#include "ffdrive/variant.hpp"
 
 using namespace ffdrive;
 using fixed::Fixed;
+using M3Fixed = M3Scalar;  // the controller tests: the M3 variant's scalar (Q15.16)
 
 namespace {
 
@@ -156,7 +160,7 @@ TEST(FixedDynamics, BeyondEnvelopeSaturatesCountsStaysBounded) {
   }
 }
 
-// The whole tick in fixed point and float against double, on the same encoder inputs: a hold
+// The whole tick in the M3's fixed point against double, on the same encoder inputs: a hold
 // against gravity then a fast joint move with the complete method. Same template; torque
 // commands agree within 0.2 % of rated torque, states agree tick by tick, no saturation.
 TEST(FixedController, TickMatchesDoubleOnSameInputs) {
@@ -164,15 +168,15 @@ TEST(FixedController, TickMatchesDoubleOnSameInputs) {
   JointVec<double> pose;
   pose << 0.3, 0.4, 1.9, 0.2, -0.6, 0.5;
   const auto gains = control::place_gains<double>(desc, pose);
-  control::Gains<Fixed> gains_fix;
-  gains_fix.kp_Nm_per_rad = gains.kp_Nm_per_rad.cast<Fixed>();
-  gains_fix.kd_Nms_per_rad = gains.kd_Nms_per_rad.cast<Fixed>();
+  control::Gains<M3Fixed> gains_fix;
+  gains_fix.kp_Nm_per_rad = gains.kp_Nm_per_rad.cast<M3Fixed>();
+  gains_fix.kd_Nms_per_rad = gains.kd_Nms_per_rad.cast<M3Fixed>();
   const auto m_ref = robot::make_rnea_model<double>(desc);
-  const auto m_fix = robot::make_rnea_model<Fixed>(desc);
+  const auto m_fix = robot::make_rnea_model<M3Fixed>(desc);
   control::Controller<double> c_ref(
       control::make_config<double>(desc, gains, control::Method::kComplete), m_ref);
-  control::Controller<Fixed> c_fix(
-      control::make_config<Fixed>(desc, gains_fix, control::Method::kComplete), m_fix);
+  control::Controller<M3Fixed> c_fix(
+      control::make_config<M3Fixed>(desc, gains_fix, control::Method::kComplete), m_fix);
   hal::InProcessHal hal;
   const JointVec<double> rated = rated_Nm();
 
@@ -244,21 +248,22 @@ TEST(FixedController, TickMatchesDoubleOnSameInputs) {
 // At the envelope's edge through the real entry point: a reference that zig-zags by 0.99 of
 // the largest step the queue accepts (qd_max·T) demands q̈* ≈ 2·qd_max/T, far above qdd_max.
 // The fixed-point tick clamps every joint to its torque limit, counts the saturated ticks like
-// the double tick does, never exceeds the limit, and its own format does not saturate.
+// the double tick does and never exceeds the limit; the only range events are the feedforward
+// stage's input limits, counted.
 TEST(FixedController, EnvelopeEdgeReferenceSaturatesTorqueCounted) {
   const auto& desc = robot::nominal();
   JointVec<double> pose;
   pose << 0.3, 0.4, 1.9, 0.2, -0.6, 0.5;
   const auto gains = control::place_gains<double>(desc, pose);
-  control::Gains<Fixed> gains_fix;
-  gains_fix.kp_Nm_per_rad = gains.kp_Nm_per_rad.cast<Fixed>();
-  gains_fix.kd_Nms_per_rad = gains.kd_Nms_per_rad.cast<Fixed>();
+  control::Gains<M3Fixed> gains_fix;
+  gains_fix.kp_Nm_per_rad = gains.kp_Nm_per_rad.cast<M3Fixed>();
+  gains_fix.kd_Nms_per_rad = gains.kd_Nms_per_rad.cast<M3Fixed>();
   const auto m_ref = robot::make_rnea_model<double>(desc);
-  const auto m_fix = robot::make_rnea_model<Fixed>(desc);
+  const auto m_fix = robot::make_rnea_model<M3Fixed>(desc);
   control::Controller<double> c_ref(
       control::make_config<double>(desc, gains, control::Method::kComplete), m_ref);
-  control::Controller<Fixed> c_fix(
-      control::make_config<Fixed>(desc, gains_fix, control::Method::kComplete), m_fix);
+  control::Controller<M3Fixed> c_fix(
+      control::make_config<M3Fixed>(desc, gains_fix, control::Method::kComplete), m_fix);
   hal::InProcessHal hal;
   std::array<std::uint32_t, kNumJoints> raw{};
   for (std::size_t j = 0; j < kNumJoints; ++j) {
@@ -307,11 +312,15 @@ TEST(FixedController, EnvelopeEdgeReferenceSaturatesTorqueCounted) {
   EXPECT_TRUE(started);
   std::printf(
       "edge reference: %u saturated ticks (double %u), %u with all six joints at the "
-      "limit; fixed-point saturations %u\n",
+      "limit; fixed-point range events %u\n",
       c_fix.status().saturated_ticks, c_ref.status().saturated_ticks, ticks_at_limit,
       fixed::saturation_counters().total());
   EXPECT_GT(c_fix.status().saturated_ticks, 20u);
   EXPECT_EQ(c_fix.status().saturated_ticks, c_ref.status().saturated_ticks);
-  EXPECT_EQ(fixed::saturation_counters().total(), 0u);
+  // q̈* of this reference is beyond what the feedforward stage takes (24 qdd_max, docs/
+  // fixed-point.md): limited there and counted, and nowhere else.
+  const auto& sat = fixed::saturation_counters();
+  EXPECT_GT(sat.bound, 0u);
+  EXPECT_EQ(sat.total(), sat.bound);
   EXPECT_EQ(c_fix.state(), control::State::kHolding);
 }

@@ -1,9 +1,11 @@
 // The fixed-point controller on the gate path against the Simbody plant (elastic joints,
 // friction, current-loop lag, torque limits), in lockstep, beside the float controller the M4F
-// image runs: the same Controller<S> template, complete compensation. The fixed-point
-// variant's maximum joint tracking error must be within 10 % of the float variant's.
+// image runs: the same Controller<S> template, complete compensation. The fixed-point (M3,
+// Q15.16) variant's maximum joint tracking error must be within 2 % of the float variant's, on
+// every joint.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <vector>
 
@@ -14,9 +16,10 @@
 #include "ffdrive/sim/planner.hpp"
 #include "ffdrive/sim/plant.hpp"
 #include "ffdrive/sim/teach_points.hpp"
+#include "ffdrive/variant.hpp"
 
 using namespace ffdrive;
-using fixed::Fixed;
+using Fixed = M3Scalar;
 
 namespace {
 
@@ -95,7 +98,7 @@ Tracking run(const std::vector<JointVec<double>>& q_points) {
 
 }  // namespace
 
-TEST(FixedTracking, GatePathMaxErrorWithinTenPercentOfFloat) {
+TEST(FixedTracking, GatePathMaxErrorWithinTwoPercentOfFloat) {
   sim::TeachPoints points;
   const sim::TeachError te = sim::load_teach_points(sim::default_gate_points_file(), points);
   ASSERT_EQ(te.code, sim::TeachErrorCode::kOk) << te.message;
@@ -116,8 +119,8 @@ TEST(FixedTracking, GatePathMaxErrorWithinTenPercentOfFloat) {
     std::printf("%.3f ", 1e3 * fx.max_error_rad(j));
   std::printf("\n  torque-saturated ticks float %u fixed %u; fixed-point saturations %u\n",
               fl.saturated_ticks, fx.saturated_ticks, fx.fixed_saturations);
-  EXPECT_LE(fx.max_error_rad.maxCoeff(), 1.1 * fl.max_error_rad.maxCoeff());
   for (Eigen::Index j = 0; j < 6; ++j)
-    EXPECT_LE(fx.max_error_rad(j), 1.1 * fl.max_error_rad(j)) << "joint " << j;
+    EXPECT_LE(std::abs(fx.max_error_rad(j) - fl.max_error_rad(j)), 0.02 * fl.max_error_rad(j))
+        << "joint " << j;
   EXPECT_EQ(fx.fixed_saturations, 0u);
 }

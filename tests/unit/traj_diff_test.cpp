@@ -367,7 +367,7 @@ namespace {
 TEST(TrajDiff, FixedPointWindowMatchesDouble) {
   // The M3 variant's Q31.32 scalar: same integer sums, scaled in fixed point.
   using ffdrive::fixed::Fixed;
-  DiffWindow<Fixed> wf(Fixed(1e-3));
+  DiffWindow<Fixed> wf(1e-3);
   DiffWindow<double> wd(1e-3);
   double worst_qd = 0.0, worst_qdd = 0.0;
   for (int i = 0; i < 300; ++i) {

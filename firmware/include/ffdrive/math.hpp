@@ -5,15 +5,17 @@
 // calls are looked up at the template's definition) and the dynamics code stays unchanged.
 //
 //   ffdrive::math::sin(x), cos(x), sqrt(x), atan2(y, x), abs(x), sincos(x, s, c)
+//   ffdrive::math::friction_sign(qd, eps_sq, inv_eps), friction_bump(c, qd, vs_sq, inv_vs)
 //
-// The generic versions below forward to <cmath> for float and double; the Q31.32 fixed-point
-// overloads (M3 variant) come with fixed/fixed_math.hpp, included here so that every template
-// sees them wherever it is instantiated.
+// The generic versions below forward to <cmath> for float and double; the fixed-point
+// overloads come with fixed/fixed_math.hpp (Q31.32) and fixed/q16_math.hpp (Q15.16), included
+// here so that every template sees them wherever it is instantiated.
 
 #include <cmath>
 #include <type_traits>
 
 #include "ffdrive/fixed/fixed_math.hpp"
+#include "ffdrive/fixed/q16_math.hpp"
 
 namespace ffdrive::math {
 
@@ -41,6 +43,65 @@ template <typename S>
 inline StdFloat<S> abs(S x) {
   return std::abs(x);
 }
+
+// The friction's smooth sign qd / sqrt(qd² + eps²) and breakaway bump c vs² / (qd² + vs²)
+// (robot/rnea.hpp). The model holds both forms of the widths, and each scalar takes the one it
+// computes well: floating point and Q31.32 the squares (these formulas, term for term), Q15.16
+// the inverses (x / sqrt(1 + x²) and 1 / (1 + x²) of x = qd / width, no division in the tick).
+template <typename S>
+inline StdFloat<S> friction_sign(S qd, S eps_sq, S /*inv_eps*/) {
+  return qd / std::sqrt(qd * qd + eps_sq);
+}
+template <typename S>
+inline StdFloat<S> friction_bump(S c, S qd, S vs_sq, S /*inv_vs*/) {
+  return c * vs_sq / (qd * qd + vs_sq);
+}
+
+// x · c for a set-up constant c (the tick's T/2, T²/8, ...). Floating point and Q31.32 hold c in
+// S and multiply (x * c); Q15.16 holds it as a mantissa with its own shift (fixed/q16.hpp), since
+// T/2 would be 0.7 % off and T²/8 zero in the format itself.
+template <typename S>
+class Factor {
+ public:
+  explicit Factor(double c) : c_(S(c)) {}
+  S times(S x) const { return x * c_; }
+
+ private:
+  S c_;
+};
+template <>
+class Factor<fixed::Q16> {
+ public:
+  explicit Factor(double c) : c_(c) {}
+  fixed::Q16 times(fixed::Q16 x) const { return fixed::Q16::from_raw(c_.apply(x.raw(), 0)); }
+
+ private:
+  fixed::q16_detail::Mantissa c_;
+};
+
+// x / d for a divisor fixed at set-up (the gear ratio on the way to the motor): floating point
+// and Q31.32 divide (as before); Q15.16 multiplies by the reciprocal, formed once in double, so
+// the tick has no division.
+template <typename S>
+class Divisor {
+ public:
+  Divisor() = default;
+  explicit Divisor(S d) : d_(d) {}
+  S divide(S x) const { return x / d_; }
+
+ private:
+  S d_ = S(1);
+};
+template <>
+class Divisor<fixed::Q16> {
+ public:
+  Divisor() : inv_(1.0) {}
+  explicit Divisor(fixed::Q16 d) : inv_(1.0 / d.to_double()) {}
+  fixed::Q16 divide(fixed::Q16 x) const { return fixed::Q16::from_raw(inv_.apply(x.raw(), 0)); }
+
+ private:
+  fixed::q16_detail::Mantissa inv_;
+};
 
 // sin x and cos x of one angle (the RNEA's link angles). double and Q31.32: the two functions
 // above, bit for bit what separate calls give.

@@ -102,8 +102,9 @@ struct ControllerConfig {
   // Measured speed above this latches kVelocityLimit (the drive's limit with 20 % margin).
   JointVec<S> max_velocity_rad_s = JointVec<S>::Constant(S(100));
   // Largest change of a joint's torque command in one tick; steeper changes are slewed and
-  // counted. A quarter of the peak: full torque to zero in four ticks.
-  JointVec<S> torque_rate_limit_Nm_per_tick = JointVec<S>::Constant(S(1e9));
+  // counted. A quarter of the peak: full torque to zero in four ticks (make_config). The default
+  // slews nothing (3e4 N·m per tick: above any torque limit, and inside every scalar's range).
+  JointVec<S> torque_rate_limit_Nm_per_tick = JointVec<S>::Constant(S(30000));
   // Encoder plausibility. A reading whose step differs from the last accepted step by more than
   // this many counts (four times the planning acceleration limit over one tick, plus
   // quantisation: a drive holding a stale torque through a lost frame can exceed qdd_max) is

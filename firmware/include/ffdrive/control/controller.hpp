@@ -82,6 +82,7 @@ class Controller {
     for (std::size_t j = 0; j < kNumJoints; ++j) {
       calibration_[j] = make_encoder_calibration(config.counts_per_joint_rev[j],
                                                  config.zero_counts[j], config.direction[j]);
+      gear_[j] = math::Divisor<S>(config.gear_ratio(static_cast<Eigen::Index>(j)));
     }
     reference_.set_limits(config.reference_limits);
     status_.method = config.method;
@@ -533,7 +534,7 @@ class Controller {
       }
       if (accepted)
         accepted_q28_[j] = q;
-      qd_meas_(i) = traj::q28_to_rad<S>(step_q28) * inv_T_;
+      qd_meas_(i) = per_tick_(step_q28);
       q_q28_(i) = q;
       status_.q_rad(i) = traj::q28_to_rad<S>(q);
     }
@@ -666,6 +667,13 @@ class Controller {
       tq.feedforward.setZero();
       return;
     }
+    if (blend_left_ == 0u && status_.method == Method::kPd) {
+      // PD alone applies no feedforward: no point to evaluate (ff_q_ & co. are read only with a
+      // non-zero weight). The jerk term still needs this tick's q̈*.
+      prev_qdd_ref_ = qdd_ref_;
+      tq.feedforward.setZero();
+      return;
+    }
     // On the reference, never on the measured state (paper eq. 16–17). The current loops hold
     // this torque for the whole tick [t_k, t_k + T), so the reference is taken at the middle of
     // the tick, t_k + T/2 (Taylor step; the jerk from the backward difference of q̈*).
@@ -674,8 +682,9 @@ class Controller {
     if (config_.feedforward_half_tick_lead) {
       for (Eigen::Index j = 0; j < kN; ++j) {
         const S dqdd = qdd_ref_(j) - prev_qdd_ref_(j);  // = jerk·T
-        ff_q_(j) = status_.q_ref_rad(j) + qd_ref_(j) * half_T_ + qdd_ref_(j) * half_T2_over_2_;
-        ff_qd_(j) = qd_ref_(j) + qdd_ref_(j) * half_T_;
+        ff_q_(j) =
+            status_.q_ref_rad(j) + half_T_.times(qd_ref_(j)) + half_T2_over_2_.times(qdd_ref_(j));
+        ff_qd_(j) = qd_ref_(j) + half_T_.times(qdd_ref_(j));
         ff_qdd_(j) = qdd_ref_(j) + dqdd * half_;
       }
     } else {
@@ -704,8 +713,8 @@ class Controller {
     }
     S w_new = S(1);
     if (blend_left_ > 0u) {
-      w_new = S(1) - S(static_cast<float>(blend_left_)) /
-                         S(static_cast<float>(config_.method_blend_ticks + 1u));
+      w_new = S(1) - S(static_cast<std::int32_t>(blend_left_)) /
+                         S(static_cast<std::int32_t>(config_.method_blend_ticks + 1u));
       --blend_left_;
     }
     const S w_old = S(1) - w_new;
@@ -744,9 +753,11 @@ class Controller {
       // measurement differenced over the same interval. Mixing the five-point q̇* (exact at
       // t_k) with the encoder's backward difference (the mean over the last tick, i.e. at
       // t_k − T/2) would inject Kd·q̈·T/2 of false torque whenever the arm accelerates.
-      const S e_dot = traj::q28_to_rad<S>(e_q28 - prev_error_q28_(j)) * inv_T_;
+      const S e_dot = per_tick_(e_q28 - prev_error_q28_(j));
       prev_error_q28_(j) = e_q28;
-      tq.pd(j) = config_.gains.kp_Nm_per_rad(j) * e + config_.gains.kd_Nms_per_rad(j) * e_dot;
+      // Kp on the exact integer error (a fixed-point S keeps every encoder count of it).
+      tq.pd(j) = traj::q28_gain(config_.gains.kp_Nm_per_rad(j), e_q28) +
+                 config_.gains.kd_Nms_per_rad(j) * e_dot;
       if (torque_enabled(status_.state) &&
           (e > config_.max_following_error_rad(j) || -e > config_.max_following_error_rad(j))) {
         raise(Fault::kFollowingError);
@@ -812,21 +823,22 @@ class Controller {
     output_.power_stage_on = (producing || ramping) && !cat0;
     for (std::size_t j = 0; j < kNumJoints; ++j) {
       const auto i = static_cast<Eigen::Index>(j);
-      const S motor = tq.command(i) / config_.gear_ratio(i);
+      const S motor = gear_[j].divide(tq.command(i));
       output_.motor_torque_Nm[j] = config_.direction[j] < 0 ? -motor : motor;
     }
   }
 
   // Constants converted once: a fixed-point S built from a double at run time costs a
   // soft-float conversion on a core without FPU.
-  const S inv_T_ = S(1.0 / kTick_s);
-  const S half_T_ = S(0.5 * kTick_s);
-  const S half_T2_over_2_ = S(0.125 * kTick_s * kTick_s);
+  const traj::Q28Rate<S> per_tick_ = traj::q28_rate<S>(1.0 / kTick_s);  // Q3.28 step -> rad/s
+  const math::Factor<S> half_T_{0.5 * kTick_s};
+  const math::Factor<S> half_T2_over_2_{0.125 * kTick_s * kTick_s};
   const S half_ = S(0.5);
   ControllerConfig<S> config_;
   Feedforward<S> feedforward_;
   ReferenceStage<S> reference_;
   std::array<EncoderCalibration, kNumJoints> calibration_{};
+  std::array<math::Divisor<S>, kNumJoints> gear_{};  // joint -> motor torque
   std::array<JointEncoder, kNumJoints> encoder_{};
   Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1> q_q28_ =
       Eigen::Matrix<std::int64_t, static_cast<int>(kNumJoints), 1>::Zero();

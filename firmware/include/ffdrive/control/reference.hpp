@@ -43,7 +43,7 @@ class ReferenceStage {
   static constexpr std::size_t kQueueCapacity = 256;  // 256 ms of points at 1 kHz
   using Queue = traj::SpscRing<traj::QueuedPoint, kQueueCapacity>;
 
-  ReferenceStage() : window_(S(kTick_s)) {}
+  ReferenceStage() : window_(kTick_s) {}
 
   void set_limits(const ReferenceLimits& l) { limits_ = l; }
   Queue& queue() { return queue_; }

@@ -34,7 +34,10 @@ struct SaturationCounters {
   std::uint32_t div_by_zero = 0;  // x / 0: ±max (0 / 0 = 0)
   std::uint32_t convert = 0;      // a double/float/integer outside the range, or NaN (-> 0)
   std::uint32_t sqrt_domain = 0;  // sqrt of a negative number (-> 0)
-  std::uint32_t total() const { return add_sub + mul + div + div_by_zero + convert + sqrt_domain; }
+  std::uint32_t bound = 0;        // a stage input outside its proven range (Q15.16), limited
+  std::uint32_t total() const {
+    return add_sub + mul + div + div_by_zero + convert + sqrt_domain + bound;
+  }
 };
 
 inline SaturationCounters& saturation_counters() {

@@ -142,5 +142,12 @@ inline fixed::Fixed sqrt(fixed::Fixed x) {
 inline fixed::Fixed abs(fixed::Fixed x) {
   return fixed::abs(x);
 }
+inline fixed::Fixed friction_sign(fixed::Fixed qd, fixed::Fixed eps_sq, fixed::Fixed) {
+  return qd / fixed::sqrt(qd * qd + eps_sq);
+}
+inline fixed::Fixed friction_bump(fixed::Fixed c, fixed::Fixed qd, fixed::Fixed vs_sq,
+                                  fixed::Fixed) {
+  return c * vs_sq / (qd * qd + vs_sq);
+}
 
 }  // namespace ffdrive::math

@@ -42,11 +42,18 @@
 //   k = 10     IA                   armature N^2 Jm on the joint [kg m^2]
 //   k = 11..13 FC FV FS             Coulomb [N m], viscous [N m s/rad], breakaway excess [N m]
 //
-// Friction (smooth sign, only + - * / and sqrt, so it instantiates in fixed point):
+// Friction (smooth sign and bump through math::friction_sign / friction_bump):
 //   F(qd) = (FC + FS vs^2 / (qd^2 + vs^2)) qd / sqrt(qd^2 + eps^2) + FV qd
 // eps is the smooth-sign width (a pre-sliding zone: torque grows linearly through zero velocity)
 // and vs the velocity over which the breakaway excess FS fades (a rational Stribeck bump). Both
-// are shape constants from the description; the model is linear in FC, FV, FS.
+// are shape constants from the description, held squared (floating point, Q31.32) and inverted
+// (Q15.16: x / sqrt(1 + x^2), 1 / (1 + x^2) of x = qd / width, no division in the tick); the
+// model is linear in FC, FV, FS.
+//
+// Units (ModelUnits): the model's constants and the recursion's quantities are in SI for
+// double, float and Q31.32. Q15.16 runs the same text in normalised units (length 1/8 m, time
+// 1/8 s, mass 1 kg; torque unit 1 N m): make_rnea_model and link_constants scale the constants,
+// and the caller (control/feedforward.hpp) scales qd by T0 and qdd by T0^2 on the way in.
 //
 // Recursion (Craig, outward in link frames; R = R(i-1,i), p = origin of frame i in frame i-1):
 //   w_i   = R^T w_{i-1} + qd_i z
@@ -115,6 +122,38 @@ struct TorqueTerms {
   JointVec<S> total;     // their sum
 };
 
+// The units the recursion runs in for the scalar S (see the header comment). Every RneaModel
+// field is in these units: for S = Q15.16 origin_m is in 1/8 m, mass_kg in kg, inertia in
+// kg (1/8 m)^2, and so on; the field names keep the SI unit they have for the other scalars.
+struct ModelUnits {
+  double length_m = 1.0;
+  double time_s = 1.0;
+  double mass_kg = 1.0;
+  // Factors SI value -> model value.
+  constexpr double length() const { return 1.0 / length_m; }
+  constexpr double mass() const { return 1.0 / mass_kg; }
+  constexpr double first_moment() const { return 1.0 / (mass_kg * length_m); }
+  constexpr double inertia() const { return 1.0 / (mass_kg * length_m * length_m); }
+  constexpr double torque() const { return time_s * time_s * inertia(); }
+  constexpr double damping() const { return time_s * inertia(); }     // N m s / rad
+  constexpr double velocity() const { return time_s; }                // rad/s
+  constexpr double acceleration() const { return time_s * time_s; }   // rad/s^2
+  constexpr double inverse_velocity() const { return 1.0 / time_s; }  // s/rad
+  constexpr double linear_acceleration() const { return time_s * time_s / length_m; }
+};
+
+template <typename S>
+struct ModelUnitsOf {
+  static constexpr ModelUnits kUnits{};
+};
+// Q15.16: every RNEA quantity of the envelope between ~1e-3 and ~1e3 (docs/fixed-point.md).
+template <>
+struct ModelUnitsOf<fixed::Q16> {
+  static constexpr ModelUnits kUnits{0.125, 0.125, 1.0};
+};
+template <typename S>
+inline constexpr ModelUnits kModelUnits = ModelUnitsOf<S>::kUnits;
+
 template <typename S>
 struct RneaModel {
   KinematicModel<S> kin;
@@ -123,9 +162,19 @@ struct RneaModel {
   std::array<Mat3<S>, kNumJoints> inertia_origin_kgm2;  // about the link origin
   JointVec<S> armature_kgm2;
   JointVec<S> coulomb_Nm, viscous_Nms_per_rad, stribeck_Nm;
-  JointVec<S> stribeck_velocity_sq, smoothing_velocity_sq;  // vs^2, eps^2 [rad^2/s^2]
-  Vec3<S> gravity_m_s2;                                     // in frame 0
+  JointVec<S> stribeck_velocity_sq, smoothing_velocity_sq;    // vs^2, eps^2 [rad^2/s^2]
+  JointVec<S> inv_stribeck_velocity, inv_smoothing_velocity;  // 1/vs, 1/eps [s/rad]
+  Vec3<S> gravity_m_s2;                                       // in frame 0
+  // The inputs the fixed-point range analysis covers (docs/fixed-point.md): |qd| up to
+  // kInputLimitQd qd_max, |qdd| up to kInputLimitQdd qdd_max of the description, per joint. The
+  // feedforward stage limits (and counts) Q15.16 inputs beyond them; unused by floating point.
+  JointVec<S> input_limit_qd, input_limit_qdd;
 };
+
+// What the queue lets through is q̇* <= 1.67 qd_max and q̈* <= 22 qdd_max (five-point rule on
+// steps of at most qd_max T), plus the half-tick lead q̈* T / 2 on q̇*.
+inline constexpr double kInputLimitQd = 2.5;
+inline constexpr double kInputLimitQdd = 24.0;
 
 template <typename S>
 struct RneaData {
@@ -241,10 +290,12 @@ struct LinkConstants {
 
 template <typename S>
 LinkConstants<S> link_constants(const InertialParams& p) {
+  constexpr ModelUnits u = kModelUnits<S>;
   Mat3<double> io;
   io << p[kXX], p[kXY], p[kXZ], p[kXY], p[kYY], p[kYZ], p[kXZ], p[kYZ], p[kZZ];
-  return LinkConstants<S>{static_cast<S>(p[kM]), Vec3<double>(p[kMX], p[kMY], p[kMZ]).cast<S>(),
-                          io.cast<S>()};
+  return LinkConstants<S>{static_cast<S>(p[kM] * u.mass()),
+                          (Vec3<double>(p[kMX], p[kMY], p[kMZ]) * u.first_moment()).cast<S>(),
+                          (io * u.inertia()).cast<S>()};
 }
 
 // Rebuilds one link's constants of a model in place, e.g. link 6 = arm + a new payload.
@@ -267,22 +318,36 @@ RneaModel<S> make_rnea_model(const Description& d, const StdParams& pi) {
   // stops here (a trap on host and target; boot code reports check_dh_structure() first).
   if (check_dh_structure(d).error != DhError::kOk)
     __builtin_trap();
+  constexpr ModelUnits u = kModelUnits<S>;
   RneaModel<S> m{};
   m.kin = make_kinematic_model<S>(d);
+  for (std::size_t i = 0; i < kNumJoints; ++i) {
+    const DhRow& r = d.dh[i];
+    m.kin.origin_m[i] =
+        (Vec3<double>(r.a_m, -std::sin(r.alpha_rad) * r.d_m, std::cos(r.alpha_rad) * r.d_m) *
+         u.length())
+            .cast<S>();
+  }
+  m.kin.tool_m = static_cast<S>(d.tool_m * u.length());
   for (std::size_t j = 0; j < kNumJoints; ++j) {
     const Eigen::Index b = static_cast<Eigen::Index>(j) * kParamsPerJoint;
     const Eigen::Index e = static_cast<Eigen::Index>(j);
     set_link_parameters(m, j, link_parameters(pi, j));
-    m.armature_kgm2(e) = static_cast<S>(pi(b + kIA));
-    m.coulomb_Nm(e) = static_cast<S>(pi(b + kFC));
-    m.viscous_Nms_per_rad(e) = static_cast<S>(pi(b + kFV));
-    m.stribeck_Nm(e) = static_cast<S>(pi(b + kFS));
+    m.armature_kgm2(e) = static_cast<S>(pi(b + kIA) * u.inertia());
+    m.coulomb_Nm(e) = static_cast<S>(pi(b + kFC) * u.torque());
+    m.viscous_Nms_per_rad(e) = static_cast<S>(pi(b + kFV) * u.damping());
+    m.stribeck_Nm(e) = static_cast<S>(pi(b + kFS) * u.torque());
     const Drive& dr = d.drives[j];
-    m.stribeck_velocity_sq(e) =
-        static_cast<S>(dr.stribeck_velocity_rad_s * dr.stribeck_velocity_rad_s);
-    m.smoothing_velocity_sq(e) = static_cast<S>(dr.sign_smoothing_rad_s * dr.sign_smoothing_rad_s);
+    m.stribeck_velocity_sq(e) = static_cast<S>(
+        dr.stribeck_velocity_rad_s * dr.stribeck_velocity_rad_s * u.velocity() * u.velocity());
+    m.smoothing_velocity_sq(e) = static_cast<S>(dr.sign_smoothing_rad_s * dr.sign_smoothing_rad_s *
+                                                u.velocity() * u.velocity());
+    m.inv_stribeck_velocity(e) = static_cast<S>(u.inverse_velocity() / dr.stribeck_velocity_rad_s);
+    m.inv_smoothing_velocity(e) = static_cast<S>(u.inverse_velocity() / dr.sign_smoothing_rad_s);
   }
-  m.gravity_m_s2 = d.gravity_m_s2.cast<S>();
+  m.gravity_m_s2 = (d.gravity_m_s2 * u.linear_acceleration()).cast<S>();
+  m.input_limit_qd = (d.qd_max_rad_s * (kInputLimitQd * u.velocity())).cast<S>();
+  m.input_limit_qdd = (d.qdd_max_rad_s2 * (kInputLimitQdd * u.acceleration())).cast<S>();
   return m;
 }
 
@@ -299,10 +364,10 @@ namespace rnea_detail {
 template <typename S>
 void friction_basis(const RneaModel<S>& m, Eigen::Index i, S qd, S& coulomb, S& viscous,
                     S& stribeck) {
-  const S qd2 = qd * qd;
-  coulomb = qd / math::sqrt(qd2 + m.smoothing_velocity_sq(i));  // smooth sign
+  coulomb = math::friction_sign(qd, m.smoothing_velocity_sq(i), m.inv_smoothing_velocity(i));
   viscous = qd;
-  stribeck = coulomb * m.stribeck_velocity_sq(i) / (qd2 + m.stribeck_velocity_sq(i));
+  stribeck =
+      math::friction_bump(coulomb, qd, m.stribeck_velocity_sq(i), m.inv_stribeck_velocity(i));
 }
 
 }  // namespace rnea_detail

@@ -5,7 +5,9 @@
 // differences are exact and only the final scaling rounds.
 
 #include <cstdint>
+#include <type_traits>
 
+#include "ffdrive/fixed/q16.hpp"
 #include "ffdrive/types.hpp"
 
 namespace ffdrive::traj {
@@ -74,6 +76,73 @@ inline S q28_to_rad(std::int64_t value_q28) {
   const S frac_s = S(static_cast<std::int32_t>(frac)) * S(1.0 / static_cast<double>(kQ28One));
   const S r = whole_s + frac_s;
   return negative ? -r : r;
+}
+
+// Q15.16 (the M3 scalar): v / 2^12 rounded; beyond ±2^15 rad (never an angle the checks let
+// through) ±max, counted. rad -> Q3.28 is exact: raw · 2^12.
+template <>
+inline fixed::Q16 q28_to_rad<fixed::Q16>(std::int64_t value_q28) {
+  constexpr std::int64_t kLimit = (std::int64_t{1} << 43) - 2048;
+  if (value_q28 >= kLimit || value_q28 <= -kLimit) {
+    fixed::detail::count(fixed::saturation_counters().bound);
+    return fixed::Q16::from_raw(value_q28 < 0 ? -fixed::Q16::kMaxRaw : fixed::Q16::kMaxRaw);
+  }
+  return fixed::Q16::from_raw(static_cast<std::int32_t>((value_q28 + 2048) >> 12));
+}
+template <>
+inline AngleStatus rad_to_q28<fixed::Q16>(fixed::Q16 angle_rad, angle_q28& out) {
+  constexpr std::int32_t kMaxRaw = (std::int32_t{8} << 16) - 1;  // 7.99998 rad
+  if (angle_rad.raw() > kMaxRaw || angle_rad.raw() < -kMaxRaw)
+    return AngleStatus::kOutOfRange;
+  out = angle_rad.raw() * 4096;
+  return AngleStatus::kOk;
+}
+
+// k · v · 2^-28 for a Q.28 integer v (a per-tick step, an error difference, a difference sum)
+// and a set-up constant k (1/T, 1/(12 T), 1/(12 T²)): the rates of the tick. Floating point and
+// Q31.32 hold k in S and compute q28_to_rad<S>(v) * k; Q15.16 could hold neither a one-count
+// step (1e-3 LSB) nor 1/(12 T²), so it keeps k as a mantissa and takes v · k in 64 bits (inputs
+// beyond ±2^31 LSB, or results beyond the format: ±max, counted).
+template <typename S>
+class Q28Rate {
+ public:
+  explicit Q28Rate(S k) : k_(k) {}
+  S operator()(std::int64_t v) const { return q28_to_rad<S>(v) * k_; }
+
+ private:
+  S k_;
+};
+template <>
+class Q28Rate<fixed::Q16> {
+ public:
+  explicit Q28Rate(double k) : k_(k) {}
+  fixed::Q16 operator()(std::int64_t v) const {
+    return fixed::Q16::from_raw(k_.apply(v, kQ28FracBits - fixed::Q16::kFracBits));
+  }
+
+ private:
+  fixed::q16_detail::Mantissa k_;
+};
+// k from double: converted to S first where S holds it (the value the tick always used).
+template <typename S>
+inline Q28Rate<S> q28_rate(double k) {
+  if constexpr (std::is_same_v<S, fixed::Q16>)
+    return Q28Rate<S>(k);
+  else
+    return Q28Rate<S>(S(k));
+}
+
+// gain · v · 2^-28 (Kp times a Q3.28 position error): k * q28_to_rad<S>(v), and for Q15.16 the
+// 64-bit product of the raw gain and the exact error, so the PD sees every encoder count.
+template <typename S>
+inline S q28_gain(S k, std::int64_t v) {
+  return k * q28_to_rad<S>(v);
+}
+inline fixed::Q16 q28_gain(fixed::Q16 k, std::int64_t v) {
+  // The gain's raw value is a mantissa of shift 16; an error beyond ±8 rad or a torque beyond
+  // the format: ±max, counted (the following-error fault has latched long before).
+  const fixed::q16_detail::Mantissa gain(k.raw(), fixed::Q16::kFracBits);
+  return fixed::Q16::from_raw(gain.apply(v, kQ28FracBits - fixed::Q16::kFracBits));
 }
 
 // Whole-vector conversion; stops at the first joint refused and reports it in `bad_joint`.

@@ -22,6 +22,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <type_traits>
 
 #include "ffdrive/traj/angle_q28.hpp"
 #include "ffdrive/traj/spsc_ring.hpp"
@@ -103,12 +104,13 @@ class DiffWindow {
   static constexpr std::uint32_t kLookahead_ticks = 2;  // output point = newest point - 2
 
   // 1/T² as (1/T)/T, never 1/(T·T): T² = 1e-6 is only 4295 LSB in Q31.32 (7e-6 relative
-  // error), 1/T keeps full precision in every scalar.
-  explicit DiffWindow(S period_s)
-      : inv_12T_(S(1) / (S(12) * period_s)),
-        inv_12T2_(S(1) / (S(12) * period_s) / period_s),
-        inv_2T_(S(1) / (S(2) * period_s)),
-        inv_T2_(S(1) / period_s / period_s) {}
+  // error), 1/T keeps full precision in every scalar. Q15.16 takes them from double
+  // (Q28Rate: neither T nor 1/(12 T²) fits its format).
+  explicit DiffWindow(double period_s)
+      : inv_12T_(rate(period_s, 12.0, false)),
+        inv_12T2_(rate(period_s, 12.0, true)),
+        inv_2T_(rate(period_s, 2.0, false)),
+        inv_T2_(rate(period_s, 1.0, true)) {}
 
   // Forget any trajectory in progress; the held point is kept.
   void reset() {
@@ -179,6 +181,19 @@ class DiffWindow {
  private:
   static constexpr std::uint32_t kWindow = 5;
 
+  // 1 / (den T) or 1 / (den T²), in S arithmetic where S holds the constants.
+  static Q28Rate<S> rate(double period_s, double den, bool squared) {
+    if constexpr (std::is_same_v<S, fixed::Q16>) {
+      return Q28Rate<S>(squared ? 1.0 / (den * period_s) / period_s : 1.0 / (den * period_s));
+    } else {
+      const S t = S(period_s);
+      S k = den == 1.0 ? S(1) / t : S(1) / (S(den) * t);
+      if (squared)
+        k = k / t;
+      return Q28Rate<S>(k);
+    }
+  }
+
   const JointVecQ28& at(std::uint32_t j) const { return hist_[j % kWindow]; }
 
   void hold(const JointVecQ28& q) {
@@ -212,14 +227,14 @@ class DiffWindow {
     out_.rule = DiffRule::kCentral;
   }
 
-  void scale(const DiffSums& s, S k1, S k2) {
+  void scale(const DiffSums& s, const Q28Rate<S>& k1, const Q28Rate<S>& k2) {
     for (Eigen::Index i = 0; i < static_cast<Eigen::Index>(kNumJoints); ++i) {
-      out_.qd_rad_s(i) = q28_to_rad<S>(s.d1(i)) * k1;
-      out_.qdd_rad_s2(i) = q28_to_rad<S>(s.d2(i)) * k2;
+      out_.qd_rad_s(i) = k1(s.d1(i));
+      out_.qdd_rad_s2(i) = k2(s.d2(i));
     }
   }
 
-  S inv_12T_, inv_12T2_, inv_2T_, inv_T2_;
+  Q28Rate<S> inv_12T_, inv_12T2_, inv_2T_, inv_T2_;
   JointVecQ28 hist_[kWindow] = {JointVecQ28::Zero(), JointVecQ28::Zero(), JointVecQ28::Zero(),
                                 JointVecQ28::Zero(), JointVecQ28::Zero()};
   DiffOutput<S> out_{};
