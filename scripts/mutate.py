@@ -157,8 +157,8 @@ MUTATIONS = [
       "      add_p_cross_b<kMask>(d.n[I], m.kin.origin_m[I + 1], fc);",
       "      add_p_cross_b<kMask>(d.n[I], m.kin.origin_m[I + 1], Vec3<S>(-fc));"),
     M("friction_sign", "the smooth sign of Coulomb and breakaway (also the regressor)", RNEA,
-      "coulomb = qd / math::sqrt(qd2 + m.smoothing_velocity_sq(i));",
-      "coulomb = -qd / math::sqrt(qd2 + m.smoothing_velocity_sq(i));"),
+      "coulomb = math::friction_sign(qd, m.smoothing_velocity_sq(i), m.inv_smoothing_velocity(i));",
+      "coulomb = -math::friction_sign(qd, m.smoothing_velocity_sq(i), m.inv_smoothing_velocity(i));"),
 ]
 
 
