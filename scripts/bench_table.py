@@ -219,8 +219,9 @@ def build(out_dir, m4f_dir, m3_dir):
     rows.append((g, m, s, why_target(stages, m4f, "m4f_float") if "missed" in s else ""))
     for method, budget in M3_BUDGETS.items():
         m3 = icount.get("m3_fixed", {}).get(method) if icount else None
-        g, m, s = budget_goal(f"{method} tick ≤ {budget:,} instructions mean, M3 Q15.16".replace(
-            ",", " "), m3, budget, inst)
+        budget_s = f"{budget:,}".replace(",", " ")
+        g, m, s = budget_goal(f"{method} tick ≤ {budget_s} instructions mean, M3 Q15.16", m3,
+                              budget, inst)
         rows.append((g, m, s, why_target(stages, m3, "m3_fixed") if "missed" in s else ""))
     m3max = detail.get("m3_fixed", {}).get("complete", {}).get("max") if detail else None
     g, m, s = budget_goal("complete tick ≤ 15 000 instructions at most, M3 Q15.16", m3max,
