@@ -25,6 +25,7 @@
 #include "ffdrive/robot/description.hpp"
 #include "ffdrive/robot/rnea.hpp"
 #include "ffdrive/variant.hpp"
+#include "unit/envelope.hpp"
 
 using namespace ffdrive;
 using fixed::Fixed;
@@ -32,29 +33,8 @@ using M3Fixed = M3Scalar;  // the controller tests: the M3 variant's scalar (Q15
 
 namespace {
 
-// The robot's operating envelope: Table 1 joint ranges, qd_max, qdd_max.
-struct Envelope {
-  const robot::Description& d = robot::nominal();
-  std::mt19937_64 rng{2026};
-  std::uniform_real_distribution<double> u{-1.0, 1.0};
-
-  void draw(JointVec<double>& q, JointVec<double>& qd, JointVec<double>& qdd) {
-    for (Eigen::Index j = 0; j < 6; ++j) {
-      const double mid = 0.5 * (d.q_max_rad(j) + d.q_min_rad(j));
-      const double half = 0.5 * (d.q_max_rad(j) - d.q_min_rad(j));
-      q(j) = mid + half * u(rng);
-      qd(j) = d.qd_max_rad_s(j) * u(rng);
-      qdd(j) = d.qdd_max_rad_s2(j) * u(rng);
-    }
-  }
-};
-
-JointVec<double> rated_Nm() {
-  JointVec<double> r;
-  for (std::size_t j = 0; j < kNumJoints; ++j)
-    r(static_cast<Eigen::Index>(j)) = robot::nominal().drives[j].rated_joint_torque_Nm();
-  return r;
-}
+using test::Envelope;
+using test::rated_Nm;
 
 }  // namespace
 
